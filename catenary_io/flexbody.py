@@ -16,6 +16,16 @@ Layout, format ``catenary-flexbody`` version 1 (SI units)::
     /tensions              (g,)       [N] tensions the body was reduced at
     /fixed_interface_hz    (q,)       fixed-interface natural frequencies
     /checks                attrs: the checks computed with the reduction
+
+Version 2 adds, for a body regulated over a tension range (optional group)::
+
+    /regulated/scales      (s,)       tension scales of the samples, ascending, 1 among them
+    /regulated/K, /regulated/M (s, r, r) reduced stiffness and mass of the line regulated
+                                      (form-found again) at each scale, on the same basis;
+                                      between samples the stiffness is s times a cubic in
+                                      1/s through the four nearest (see ReducedBody)
+
+A version 1 file is a version 2 file without that group.
 """
 
 from __future__ import annotations
@@ -28,7 +38,7 @@ from catenary_io import __version__
 from catenary_io.atomic import atomic_path
 
 FORMAT = "catenary-flexbody"
-VERSION = 1
+VERSION = 2
 ARRAYS = ("free_dofs", "interface_dofs", "basis", "M", "K", "K_E", "K_G", "tensions",
           "fixed_interface_hz")
 
@@ -48,6 +58,10 @@ def write_body(path: str | Path, body, model_name: str = "") -> Path:
         for name in ARRAYS:
             f.create_dataset(name, data=getattr(body, name), compression="lzf"
                              if getattr(body, name).size > 1000 else None)
+        if body.sample_scales is not None:
+            f["regulated/scales"] = body.sample_scales
+            f.create_dataset("regulated/K", data=body.K_samples, compression="lzf")
+            f.create_dataset("regulated/M", data=body.M_samples, compression="lzf")
         g = f.create_group("checks")
         for k, v in body.checks.items():
             g.attrs[k] = v
@@ -66,4 +80,7 @@ def read_body(path: str | Path):
         ids = f["nodes/ids"][()]
         xyz = f["nodes/xyz"][()] if "nodes/xyz" in f else None
         mass = f["nodes/mass"][()] if "nodes/mass" in f else None
+        if "regulated" in f:
+            data.update(sample_scales=f["regulated/scales"][()],
+                        K_samples=f["regulated/K"][()], M_samples=f["regulated/M"][()])
     return ReducedBody(ids, groups=groups, checks=checks, xyz=xyz, node_mass=mass, **data)

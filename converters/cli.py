@@ -250,6 +250,13 @@ def run(project, output) -> None:
 @click.option("--tension-range", help="Tension scale factors the body must stay right "
               "at, e.g. 0.5,2: the line's fixed-interface modes at those tensions join the "
               "basis (a larger body; without it rescaling to 0.5 T is off by a few %).")
+@click.option("--regulated", is_flag=True, help="With --tension-range: the body follows "
+              "the line regulated at those tensions (the line form-found again at samples "
+              "over the range: sag and dropper lengths change with the tension), as a full "
+              "run at another tension gives; without it the geometry at T is kept (the "
+              "affine K_E + T K_G form, right within about 1 % for +-10 % on a sagging "
+              "line). The samples live in the .h5 body; SID_FEM and MBDyn carry the affine "
+              "form.")
 @click.option("--mbdyn", type=click.Path(dir_okay=False), help="Also write an MBDyn modal "
               "element database (.fem).")
 @click.option("--mbdyn-nodes", "--export-nodes", "mbdyn_nodes",
@@ -271,8 +278,8 @@ def run(project, output) -> None:
 @click.option("--damping", type=float, default=0.02, show_default=True,
               help="Rayleigh damping ratio of the exported modal damping matrix.")
 def reduce(source, output, fmax, mode_factor, interface_roles, attachment_roles, tension_range,
-           mbdyn, mbdyn_nodes, deck, interface_grids, interface_components, preload, sid,
-           damping) -> None:
+           regulated, mbdyn, mbdyn_nodes, deck, interface_grids, interface_components,
+           preload, sid, damping) -> None:
     """Craig-Bampton body of a form-found, prestressed line (HDF5 body file); or of
     Nastran's KGG/MGG (SOURCE .op2/.op4 with --deck and --interface-grids)."""
     from catenary_io.formats import read_model
@@ -281,6 +288,10 @@ def reduce(source, output, fmax, mode_factor, interface_roles, attachment_roles,
     if Path(source).suffix.lower() in (".op2", ".op4"):
         if not deck or not interface_grids:
             raise click.BadParameter("Nastran matrices need --deck and --interface-grids")
+        if regulated:
+            raise click.BadParameter("--regulated form-finds the line again at other "
+                                     "tensions: give the line (survey, design, preset), "
+                                     "not Nastran matrices")
         try:
             grids = [int(g) for g in interface_grids.split(",") if g.strip()]
             comps = [int(c) for c in interface_components]
@@ -300,12 +311,15 @@ def reduce(source, output, fmax, mode_factor, interface_roles, attachment_roles,
         return
 
     scales = _scales(tension_range)
+    if regulated and not scales:
+        raise click.BadParameter("--regulated needs --tension-range (e.g. 0.5,2)")
     roles = tuple(r.strip() for r in interface_roles.split(",") if r.strip())
     body = reduce_line(read_model(source), Path(output), fmax=fmax, mode_factor=mode_factor,
                        roles=roles, mbdyn=Path(mbdyn) if mbdyn else None,
                        mbdyn_nodes=mbdyn_nodes, damping=damping, sid=Path(sid) if sid else None,
                        attachment_roles=tuple(r.strip() for r in attachment_roles.split(",")
-                                              if r.strip()), tension_range=scales)
+                                              if r.strip()), tension_range=scales,
+                       regulated=regulated)
     click.echo(f"body: {summary(body)}")
     click.echo("wrote " + ", ".join(str(p) for p in (output, mbdyn, sid) if p))
 

@@ -16,7 +16,7 @@ DEFAULT_ROLES = ("support", "steady_arm")
 def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: float = 2.5,
                 roles=DEFAULT_ROLES, static=None, full_modes=None, mbdyn: Path | None = None,
                 mbdyn_nodes: str = "points", damping: float = 0.02, sid: Path | None = None,
-                attachment_roles=(), tension_range=()):
+                attachment_roles=(), tension_range=(), regulated: bool = False):
     """Reduce ``model`` (form-found first when it has survey points) and write the body.
 
     The interface is the vertical DOF at the survey points with the given roles; the
@@ -24,8 +24,10 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     against the full model's below ``fmax`` (``full_modes`` when already solved) and stored
     with it. ``tension_range`` (scale factors, e.g. ``(0.5, 2.0)``): the fixed-interface
     modes below ``fmax`` of the line with its tensions scaled so join the basis, keeping
-    the body right when a consumer rescales its tensions (see ``craig_bampton``). Returns
-    the body.
+    the body right when a consumer rescales its tensions (see ``craig_bampton``).
+    ``regulated``: the body follows the line regulated at the rescaled tensions (droppers
+    cut again; ``craig_bampton``'s ``regulated``), checked against the full regulated
+    line at the range's scales and by leave-one-out on its samples. Returns the body.
     """
     from solvers.assembly import prepare
     from solvers.formfinding import form_find
@@ -52,14 +54,21 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
                              f"{', '.join(attachment_roles)} for attachment vectors")
         attach = interface_dofs(model, at, (2,))
     asm = prepare(model)
+    samples = None
+    if regulated and len(tension_range):
+        from solvers.reduction import regulated_samples, regulated_scales
+
+        samples = regulated_samples(model, regulated_scales(tension_range), asm.dof.free)
     body = craig_bampton(model, static, interface_dofs(model, np.unique(nodes), (2,)),
                          mode_factor * fmax, attachment=attach, assembly=asm,
-                         tension_scales=tension_range, scale_band=fmax)
+                         tension_scales=tension_range, scale_band=fmax, samples=samples)
     full = (full_modes if full_modes is not None
             else solve_modes(model, static, EigenRequest(0.0, fmax)))
     body.checks.update(body_checks(body, model, asm, static, full, fmax))
     if len(tension_range):
         body.checks["tension_scales"] = np.asarray(tension_range, float)
+    if samples:
+        body.checks.update(regulated_checks(body, samples, tension_range, fmax))
     write_body(output, body, model.name)
     pos = export_nodes(model, body, mbdyn_nodes)
     if mbdyn is not None:
@@ -153,6 +162,33 @@ def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
     return out
 
 
+def regulated_checks(body, samples, scales, fmax: float) -> dict:
+    """Checks of a body regulated over a tension range: at each of ``scales`` (the range
+    asked, a sample each) the body's free-interface frequencies below ``fmax`` against the
+    full regulated line's (``samples``: ``[(scale, K, M)]``), by index; and the
+    leave-one-out interpolation estimate (:meth:`ReducedBody.interpolation_check`)."""
+    from solvers.modes import eigen_by_parts
+
+    errors = []
+    at = {round(s, 12): (K, M) for s, K, M in samples}
+    for s in scales:
+        if float(s) == 1.0 or round(float(s), 12) not in at:
+            continue
+        K, M = at[round(float(s), 12)]
+        lam = np.sort(np.concatenate([v for _, v, _ in eigen_by_parts(
+            K, M, -1.0, (2 * np.pi * fmax) ** 2)]))
+        full = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
+        red = body.frequencies(body.tensions * s)
+        red = red[red > 0][: len(full)]
+        errors.append(float(np.max(np.abs(red / full - 1))) if len(red) == len(full)
+                      and len(full) else (0.0 if not len(full) else np.inf))
+    return {"regulated_scales": np.asarray(body.sample_scales, float),
+            "regulated_check_scales": np.asarray([s for s in scales if float(s) != 1.0],
+                                                 float),
+            "regulated_frequency_errors": np.asarray(errors, float),
+            "tension_interpolation_error": body.interpolation_check(fmax)}
+
+
 def tension_anchors(model: Model, body) -> dict:
     """``{group index: [(node position, unit pull direction)]}``: where each tension group
     of the body is pulled (the model's tension forces)."""
@@ -197,7 +233,14 @@ def summary(body) -> str:
             f"{c['mass']:.1f} kg ({c['mass_error']:.1e} from the model's)"
             + (f"; static deflection at {c['static_load_points']} contact-wire points within "
                f"{c['static_deflection_error'] * 100:.2g} %" if "static_load_points" in c
-               else ""))
+               else "")
+            + ("; regulated at " + ", ".join(
+                f"{s:g} T within {e * 100:.2f} %" for s, e in
+                zip(c["regulated_check_scales"], c["regulated_frequency_errors"],
+                    strict=True))
+               + f" ({len(c['regulated_scales'])} samples, interpolation <= "
+               f"{c['tension_interpolation_error'] * 100:.2g} % leaving one out)"
+               if "regulated_scales" in c else ""))
 
 
 def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,

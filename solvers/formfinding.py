@@ -23,13 +23,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse.linalg as sla
 
-from catenary_io.errors import ConvergenceError
+from catenary_io.errors import ConvergenceError, InputError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers.assembly import element_tension, internal_force, prepare, with_state
 from solvers.statics import NonlinearSettings, solve_static
 
 log = logging.getLogger(__name__)
+REGULATION_PASSES = 8  # at most this many form-findings per regulated line (regulated)
+REGULATION_TOL = 1e-3  # m: the messenger comes to rest this close to where it was hung
 
 
 @dataclass(frozen=True)
@@ -205,3 +207,84 @@ def _report(model, asm, static, droppers, sel, history, initial) -> FormFindingR
         iterations=tuple(history))
 
 
+
+
+def regulated(model: Model, scale: float, **kwargs) -> FormFindingResult:
+    """The line regulated for ``scale`` times its tensions, as it would be installed for
+    them: every wire's tension (the anchors' balance-weight forces and the stitch wires'
+    pretension) scaled, the messengers' and stitch wires' sag below their chords scaled by
+    ``1 / scale`` (a string's sag under the same loads, so the droppers hang vertically
+    again), and the droppers and elastic-support offsets found again so the contact wire
+    keeps its target heights. What a full run of the line "at 0.5 T" means here; keeping
+    the dropper clamps where they were at ``T`` would tilt the droppers by tens of cm as
+    the messenger's length changes. ``kwargs`` go to :func:`form_find`."""
+    if not scale > 0:
+        raise ValueError(f"tension scale must be positive, not {scale!r}")
+    wires = tuple(dataclasses.replace(w, tension=w.tension * scale) for w in model.wires)
+    forces = dataclasses.replace(model.forces, vector=model.forces.vector * scale)
+    xyz = _resagged(model, scale)
+    _check_droppers(model, xyz, scale)
+    moved = np.flatnonzero(np.any(xyz != model.nodes.xyz, axis=1))
+    pts = model.points
+    at = np.isin(pts.node, model.nodes.ids[moved])
+    where = model.nodes.index(pts.node[at])
+    for n_pass in range(1, REGULATION_PASSES + 1):
+        pxyz = pts.xyz.copy()
+        pxyz[at] = xyz[where]
+        out = model.replace(wires=wires, forces=forces, unstressed_length=None,
+                            nodes=dataclasses.replace(model.nodes, xyz=xyz),
+                            points=dataclasses.replace(pts, xyz=pxyz))
+        ff = form_find(out, **kwargs)
+        # the string's sag is only near the loaded one (the dropper loads change with the
+        # contact wire's tension where it has presag): hang the messenger where it came to
+        # rest and find the droppers again, so its length fits and the droppers stay vertical
+        dz = ff.static.final[moved, 2]
+        change = float(np.abs(dz).max()) if len(moved) else 0.0
+        log.info("regulated at %.3g T, pass %d: messenger %.1f mm from where it was hung",
+                 scale, n_pass, change * 1e3)
+        if change < REGULATION_TOL:
+            break
+        xyz = xyz.copy()
+        xyz[moved, 2] += dz
+    return ff
+
+
+def _resagged(model: Model, scale: float) -> np.ndarray:
+    """Node positions with each messenger's and stitch wire's height below the chord
+    between its held points (supports, anchors, tension ends, the wire's ends) divided
+    by ``scale``; messengers first, as the stitch wires hang from them."""
+    xyz = model.nodes.xyz.copy()
+    ends = model.nodes.index(model.elements.nodes)
+    pts = model.points
+    held_roles = ("support", "anchor", "tension")
+    for role in ("messenger_wire", "stitch_wire"):
+        for w, wire in enumerate(model.wires):
+            if wire.role != role:
+                continue
+            nodes = np.unique(ends[model.elements.wire == w])
+            nodes = nodes[np.argsort(xyz[nodes, 0], kind="stable")]
+            held = model.nodes.index(pts.node[(pts.wire == w) & np.isin(pts.role, held_roles)])
+            held = np.union1d(held, nodes[[0, -1]])
+            held = held[np.argsort(xyz[held, 0], kind="stable")]
+            x = xyz[nodes, 0]
+            old = model.nodes.xyz[held, 2]
+            chord_old = np.interp(x, model.nodes.xyz[held, 0], old)
+            chord_new = np.interp(x, xyz[held, 0], xyz[held, 2])
+            xyz[nodes, 2] = chord_new + (model.nodes.xyz[nodes, 2] - chord_old) / scale
+    return xyz
+
+
+def _check_droppers(model: Model, xyz: np.ndarray, scale: float) -> None:
+    """Every dropper must still hang down from the resagged messenger (or stitch wire)."""
+    drop = np.flatnonzero(model.element_roles == "dropper")
+    if not len(drop):
+        return
+    ends = model.nodes.index(model.elements.nodes[drop])
+    up = np.sign(model.nodes.xyz[ends[:, 0], 2] - model.nodes.xyz[ends[:, 1], 2])
+    height = up * (xyz[ends[:, 0], 2] - xyz[ends[:, 1], 2])
+    k = int(np.argmin(height))
+    if height[k] <= 0:
+        raise InputError(
+            f"the line cannot be regulated at {scale:.3g} T: its messenger would sag "
+            f"{-height[k] * 1e3:.0f} mm below the contact wire at dropper "
+            f"{model.elements.ids[drop[k]]} (x = {xyz[ends[k]].mean(axis=0)[0]:.2f} m)")
