@@ -94,6 +94,22 @@ def test_regulated_body_against_full_runs_from_half_to_twice_the_tension(regulat
         assert _frequencies_against(body, regulated(benchmark_line, scale), scale) < 0.01
 
 
+def test_regulated_en50318_body_over_the_range_it_can_hang_in(tmp_path):
+    """EN 50318 (no presag, elastic supports) cannot hang at 0.5 T (see below); over
+    0.6-2 T its regulated body against full regulated runs at the ends and between the
+    samples: within 1 % below 10 Hz (measured <= 0.24 %; the affine form is 9 % off
+    at 0.5 T against a nonlinear run)."""
+    from converters.reduce import reduce_line
+
+    body = reduce_line(read_model("en50318"), tmp_path / "b.h5", fmax=FMAX,
+                       tension_range=(0.6, 2.0), regulated=True)
+    assert np.all(body.checks["regulated_frequency_errors"] < 0.01)
+    line = form_find(read_model("en50318")).model
+    for scale in (0.65, 1.25):
+        assert not np.any(np.isclose(scale, body.sample_scales))
+        assert _frequencies_against(body, regulated(line, scale), scale) < 0.01
+
+
 def test_the_kept_geometry_misses_the_regulated_line(regulated_body, benchmark_line):
     """Why the samples: the affine form on the geometry at T, even with the rescaled
     line's modes in its basis, is several % off the line regulated at 0.5 T (the
