@@ -2,6 +2,8 @@
 
     python benchmarks/reduction_benchmark.py            # EN 50318 line, 10 Hz band
     python benchmarks/reduction_benchmark.py --laka     # also the 2.2 km example, 5 Hz band
+    python benchmarks/reduction_benchmark.py --regulated   # also bodies regulated over a
+                                                           # tension range (no peer has them)
 
 Both reduce the same prestressed tangent stiffness and mass (planar: ux, uz, ry per node,
 which Exudyn's node-based interface takes as its three DOF per node; constrained DOF get a
@@ -38,6 +40,9 @@ def _model(case):
     return ff.model, ff.static
 
 
+REGULATED_RANGE = {"en50318": (0.6, 2.0), "laka": (0.75, 2.0)}
+
+
 def run(case: str, tool: str, fmax: float) -> dict:
     import numpy as np
 
@@ -50,6 +55,25 @@ def run(case: str, tool: str, fmax: float) -> dict:
     if tool == "ours":
         body = craig_bampton(model, static, interface_dofs(model, sup, (2,)), 2.5 * fmax)
         out = {"modes": body.checks["modes"], "size": body.size}
+    elif tool == "regulated":
+        from converters.reduce import regulated_checks
+        from solvers.assembly import prepare
+        from solvers.reduction import regulated_samples, regulated_scales
+
+        # the range each line can hang in: below it the messenger would sag onto the
+        # contact wire (EN 50318 at 0.55 T, the La-Ka line's 74.9 m span at 0.65 T)
+        span = REGULATED_RANGE[case]
+        samples = regulated_samples(model, regulated_scales(span), prepare(model).dof.free)
+        body = craig_bampton(model, static, interface_dofs(model, sup, (2,)), 2.5 * fmax,
+                             tension_scales=span, scale_band=fmax, samples=samples)
+        seconds = time.perf_counter() - t0
+        c = regulated_checks(body, samples, span, fmax)
+        out = {"modes": body.checks["modes"], "size": body.size, "samples": len(samples) + 1,
+               "range": list(span), "errors": [float(e) for e in
+                                               c["regulated_frequency_errors"]]}
+        out.update(seconds=seconds,
+                   peak_gb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6)
+        return out
     else:
         import scipy.sparse as sp
         from exudyn.FEM import FEMinterface, HCBstaticModeSelection
@@ -83,6 +107,8 @@ def main() -> int:
         return 0
     ap = argparse.ArgumentParser()
     ap.add_argument("--laka", action="store_true", help="also the 2.2 km example (slow)")
+    ap.add_argument("--regulated", action="store_true", help="also a body regulated over "
+                    "the tension range the line can hang in (its samples form-found again)")
     args = ap.parse_args()
     cases = [("en50318", 10.0)] + ([("laka", 5.0)] if args.laka else [])
     print(f"{'line':<9}{'band':>7}{'tool':>8}{'modes':>7}{'seconds':>9}{'peak GB':>9}")
@@ -103,6 +129,18 @@ def main() -> int:
         if len(res) == 2:
             print(f"{case}: Exudyn / ours wall time = "
                   f"{res['exudyn']['seconds'] / res['ours']['seconds']:.1f}")
+        if args.regulated:
+            proc = subprocess.run([sys.executable, __file__, "--one", case, "regulated",
+                                   str(fmax)], capture_output=True, text=True)
+            if proc.returncode:
+                print(f"{case} regulated: failed: {proc.stderr.strip().splitlines()[-1]}")
+                continue
+            r = json.loads(proc.stdout.strip().splitlines()[-1])
+            print(f"{case:<9}{fmax:6g}Hz{'regul.':>8}{r['modes']:7d}{r['seconds']:9.2f}"
+                  f"{r['peak_gb']:9.2f}  {r['samples']} samples over "
+                  f"{r['range'][0]:g}-{r['range'][1]:g} T; against the full regulated line "
+                  + ", ".join(f"{s:g} T {e * 100:.2f} %" for s, e in
+                              zip(r["range"], r["errors"], strict=True)), flush=True)
     return 0
 
 
