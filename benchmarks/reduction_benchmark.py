@@ -58,7 +58,7 @@ def run(case: str, tool: str, fmax: float) -> dict:
     elif tool == "regulated":
         from converters.reduce import regulated_checks
         from solvers.assembly import prepare
-        from solvers.reduction import regulated_samples, regulated_scales
+        from solvers.regulated import regulated_samples, regulated_scales
 
         # the range each line can hang in: below it the messenger would sag onto the
         # contact wire (EN 50318 at 0.55 T, the La-Ka line's 74.9 m span at 0.65 T)

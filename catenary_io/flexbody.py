@@ -20,10 +20,15 @@ Layout, format ``catenary-flexbody`` version 1 (SI units)::
 Version 2 adds, for a body regulated over a tension range (optional group)::
 
     /regulated/scales      (s,)       tension scales of the samples, ascending, 1 among them
-    /regulated/K, /regulated/M (s, r, r) reduced stiffness and mass of the line regulated
-                                      (form-found again) at each scale, on the same basis;
-                                      between samples the stiffness is s times a cubic in
-                                      1/s through the four nearest (see ReducedBody)
+    /regulated/K, /regulated/M (s, r, r) reduced stiffness less the droppers' tangent, and
+                                      mass, of the line regulated (form-found again) at
+                                      each scale, on the same basis
+    /regulated/droppers/C  (d, 3, r)  reduced end-translation differences of each dropper
+    /regulated/droppers/EA, k_given (d,) [N], [N/m] (NaN: EA / L0 applies)
+    /regulated/droppers/L0, length, N (s, d) unstressed length, length [m], force [N]
+    /regulated/droppers/axis (s, d, 3) unit axis
+      (between samples: see solvers/regulated.py; the droppers' tangent
+       k e e^T + N / l (I - e e^T) is rebuilt from their interpolated state)
 
 A version 1 file is a version 2 file without that group.
 """
@@ -41,6 +46,7 @@ FORMAT = "catenary-flexbody"
 VERSION = 2
 ARRAYS = ("free_dofs", "interface_dofs", "basis", "M", "K", "K_E", "K_G", "tensions",
           "fixed_interface_hz")
+DROPPER_ARRAYS = ("C", "EA", "k_given", "L0", "length", "N", "axis")
 
 
 def write_body(path: str | Path, body, model_name: str = "") -> Path:
@@ -62,6 +68,9 @@ def write_body(path: str | Path, body, model_name: str = "") -> Path:
             f["regulated/scales"] = body.sample_scales
             f.create_dataset("regulated/K", data=body.K_samples, compression="lzf")
             f.create_dataset("regulated/M", data=body.M_samples, compression="lzf")
+            for name in DROPPER_ARRAYS:
+                f.create_dataset(f"regulated/droppers/{name}",
+                                 data=getattr(body.droppers, name))
         g = f.create_group("checks")
         for k, v in body.checks.items():
             g.attrs[k] = v
@@ -81,6 +90,10 @@ def read_body(path: str | Path):
         xyz = f["nodes/xyz"][()] if "nodes/xyz" in f else None
         mass = f["nodes/mass"][()] if "nodes/mass" in f else None
         if "regulated" in f:
+            from solvers.regulated import Droppers
+
             data.update(sample_scales=f["regulated/scales"][()],
-                        K_samples=f["regulated/K"][()], M_samples=f["regulated/M"][()])
+                        K_samples=f["regulated/K"][()], M_samples=f["regulated/M"][()],
+                        droppers=Droppers(**{name: f[f"regulated/droppers/{name}"][()]
+                                             for name in DROPPER_ARRAYS}))
     return ReducedBody(ids, groups=groups, checks=checks, xyz=xyz, node_mass=mass, **data)

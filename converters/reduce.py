@@ -56,7 +56,7 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     asm = prepare(model)
     samples = None
     if regulated and len(tension_range):
-        from solvers.reduction import regulated_samples, regulated_scales
+        from solvers.regulated import regulated_samples, regulated_scales
 
         samples = regulated_samples(model, regulated_scales(tension_range), asm.dof.free)
     body = craig_bampton(model, static, interface_dofs(model, np.unique(nodes), (2,)),
@@ -165,12 +165,12 @@ def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
 def regulated_checks(body, samples, scales, fmax: float) -> dict:
     """Checks of a body regulated over a tension range: at each of ``scales`` (the range
     asked, a sample each) the body's free-interface frequencies below ``fmax`` against the
-    full regulated line's (``samples``: ``[(scale, K, M)]``), by index; and the
+    full regulated line's (``samples``: ``[(scale, K, M, droppers)]``), by index; and the
     leave-one-out interpolation estimate (:meth:`ReducedBody.interpolation_check`)."""
     from solvers.modes import eigen_by_parts
 
     errors = []
-    at = {round(s, 12): (K, M) for s, K, M in samples}
+    at = {round(s, 12): (K, M) for s, K, M, _ in samples}
     for s in scales:
         if float(s) == 1.0 or round(float(s), 12) not in at:
             continue

@@ -30,8 +30,10 @@ from solvers.assembly import element_tension, internal_force, prepare, with_stat
 from solvers.statics import NonlinearSettings, solve_static
 
 log = logging.getLogger(__name__)
-REGULATION_PASSES = 8  # at most this many form-findings per regulated line (regulated)
-REGULATION_TOL = 1e-3  # m: the messenger comes to rest this close to where it was hung
+REGULATION_PASSES = 30  # at most this many form-findings per regulated line (regulated)
+# m: the messenger comes to rest this close to where it was hung. 1 mm left 0.4 % of noise
+# in the lowest frequencies of Re200 at 0.55 T (0.1 mm: 1e-4, as 0.01 mm)
+REGULATION_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -228,6 +230,7 @@ def regulated(model: Model, scale: float, **kwargs) -> FormFindingResult:
     pts = model.points
     at = np.isin(pts.node, model.nodes.ids[moved])
     where = model.nodes.index(pts.node[at])
+    history: list[float] = []
     for n_pass in range(1, REGULATION_PASSES + 1):
         pxyz = pts.xyz.copy()
         pxyz[at] = xyz[where]
@@ -242,11 +245,19 @@ def regulated(model: Model, scale: float, **kwargs) -> FormFindingResult:
         change = float(np.abs(dz).max()) if len(moved) else 0.0
         log.info("regulated at %.3g T, pass %d: messenger %.1f mm from where it was hung",
                  scale, n_pass, change * 1e3)
+        history.append(change)
         if change < REGULATION_TOL:
-            break
+            return ff
+        # the passes converge linearly, by a factor rho each (near 0.9 at low tension):
+        # step to the limit of the geometric series (Aitken) once rho shows
+        rho = history[-1] / history[-2] if len(history) > 2 else 0.0
         xyz = xyz.copy()
-        xyz[moved, 2] += dz
-    return ff
+        xyz[moved, 2] += dz / (1.0 - rho) if 0.3 < rho < 0.98 else dz
+    raise ConvergenceError(
+        f"regulating the line at {scale:.3g} T: the messenger did not come to rest within "
+        f"{REGULATION_TOL * 1e3:g} mm of where it was hung in {REGULATION_PASSES} "
+        f"form-findings (mm per pass: {', '.join(f'{h * 1e3:.3f}' for h in history)})",
+        history=history, partial=ff.static)
 
 
 def _resagged(model: Model, scale: float) -> np.ndarray:

@@ -28,17 +28,23 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from catenary_io.errors import ConvergenceError, InputError
+from catenary_io.errors import InputError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers.assembly import Assembly, geometric_stiffness, internal_force, prepare
 from solvers.modes import eigen_by_parts
+from solvers.regulated import (
+    Droppers,
+    dropper_rows,
+    dropper_state,
+    regulated_samples,
+    regulated_scales,
+    weights,
+)
 
 log = logging.getLogger(__name__)
 GROUPS = ("contact_wire", "messenger_wire", "stitch_wire")
 PROJECT_COLUMNS = 512  # basis columns per block of the projections T^T A T
-SAMPLE_STEP = 0.125  # spacing in 1 / (tension scale) of a regulated body's samples
-SAMPLE_POINTS = 4  # samples a regulated body interpolates between (a cubic in 1 / scale)
 
 
 @dataclass(frozen=True)
@@ -64,10 +70,12 @@ class ReducedBody:
     xyz: np.ndarray | None = None  # (n, 3) equilibrium node positions [m]
     node_mass: np.ndarray | None = None  # (n,) lumped translational mass per node [kg]
     # the line regulated at other tensions (see craig_bampton's ``regulated``): tension
-    # scales (s,), ascending with 1 among them, and the reduced K and M there (s, r, r)
+    # scales (s,), ascending with 1 among them, the reduced K less the droppers' tangent
+    # and the reduced M there (s, r, r), and the droppers (solvers.regulated)
     sample_scales: np.ndarray | None = None
     K_samples: np.ndarray | None = None
     M_samples: np.ndarray | None = None
+    droppers: Droppers | None = None
 
     @property
     def size(self) -> int:
@@ -78,27 +86,20 @@ class ReducedBody:
         sums' ratio; all ratios are equal for a uniform rescaling)."""
         return float(np.sum(tensions) / np.sum(self.tensions))
 
-    def _sampled(self, A: np.ndarray, scale: float, use=None) -> np.ndarray:
-        """``A`` (one matrix per sample, on the shared basis) at tension ``scale``, from the
-        samples ``use`` (indices; default all).
+    def _sampled_K(self, scale: float, use=None) -> np.ndarray:
+        """The regulated stiffness at tension ``scale`` from the samples ``use`` (indices;
+        default all): see :mod:`solvers.regulated`."""
+        K = np.tensordot(weights(self.sample_scales, scale, use), self.K_samples, axes=1)
+        if self.droppers is not None:
+            K = K + self.droppers.interpolated(self.sample_scales, scale, use)
+        return K
 
-        The regulated line's stiffness goes as ``s K_1 + K_0 + K_-1 / s + K_-2 / s^2``
-        (the geometric part with the tension, the elastic part with the messenger's
-        slope ~ 1/s, squared), i.e. ``s`` times a cubic in ``1/s``: that cubic through the
-        four samples nearest in ``1/s`` (exact for a constant mass too)."""
-        lo, hi = self.sample_scales[0], self.sample_scales[-1]
-        if not lo * (1 - 1e-9) <= scale <= hi * (1 + 1e-9):
-            raise InputError(f"tension scale {scale:g} is outside the range the body was "
-                             f"regulated for ({lo:g} to {hi:g})")
-        use = np.arange(len(self.sample_scales)) if use is None else np.asarray(use)
-        u = 1.0 / self.sample_scales
-        near = use[np.argsort(np.abs(u[use] - 1.0 / scale), kind="stable")[:SAMPLE_POINTS]]
-        out = np.zeros(A.shape[1:])
-        for i in near:
-            others = near[near != i]
-            w = np.prod((1.0 / scale - u[others]) / (u[i] - u[others]))
-            out += (scale / self.sample_scales[i] * w) * A[i]
-        return out
+    def _sampled_M(self, scale: float, use=None) -> np.ndarray:
+        return np.tensordot(weights(self.sample_scales, scale, use), self.M_samples, axes=1)
+
+    def _sample_K(self, i: int) -> np.ndarray:
+        K = self.K_samples[i]
+        return K if self.droppers is None else K + self.droppers.at_sample(i)
 
     def interpolation_check(self, f_max: float) -> float:
         """Leave-one-out estimate of the tension interpolation's error: each inner sample
@@ -117,9 +118,8 @@ class ReducedBody:
         for i in range(1, len(self.sample_scales) - 1):
             s = self.sample_scales[i]
             rest = np.delete(np.arange(len(self.sample_scales)), i)
-            want = band(self.K_samples[i], self.M_samples[i])
-            got = band(self._sampled(self.K_samples, s, rest),
-                       self._sampled(self.M_samples, s, rest))
+            want = band(self._sample_K(i), self.M_samples[i])
+            got = band(self._sampled_K(s, rest), self._sampled_M(s, rest))
             n = min(len(want), len(got))
             if n:
                 worst = max(worst, float(np.max(np.abs(got[:n] / want[:n] - 1))))
@@ -137,15 +137,14 @@ class ReducedBody:
         if self.sample_scales is None:
             return self.K_E + np.tensordot(t, self.K_G, axes=1)
         s = self.tension_scale(t)
-        return (self._sampled(self.K_samples, s)
-                + np.tensordot(t - s * self.tensions, self.K_G, axes=1))
+        return self._sampled_K(s) + np.tensordot(t - s * self.tensions, self.K_G, axes=1)
 
     def mass(self, tensions=None) -> np.ndarray:
         """Reduced mass at group ``tensions`` [N]: ``M``, or for a body with regulated
         samples their interpolation (the droppers' lengths, so their mass, change)."""
         if tensions is None or self.sample_scales is None:
             return self.M
-        return self._sampled(self.M_samples, self.tension_scale(tensions))
+        return self._sampled_M(self.tension_scale(tensions))
 
     def frequencies(self, tensions=None, fixed: np.ndarray | None = None) -> np.ndarray:
         """Free-interface natural frequencies [Hz] of the reduced body; ``fixed``: reduced
@@ -210,12 +209,13 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     the kept geometry holds within 1 % for about +-10 % of tension only (EN 50318: 9 % at
     0.5 T against a nonlinear run): the messenger's sag, so the elastic stiffness of its
     slope, changes as 1/T. The line is form-found again at tension scales from the
-    smallest to the largest asked (:func:`regulated_scales`: 0.125 apart in 1/scale); their
-    fixed-interface modes below ``scale_band`` join the basis, and their reduced K and M
-    are stored (``sample_scales``, ``K_samples``, ``M_samples``) and interpolated by
-    :meth:`ReducedBody.stiffness`. ``K_E`` and ``K_G`` stay those at ``T`` (the affine
-    form exporters write). ``samples``: those regulated lines' matrices when already
-    built (:func:`regulated_samples`)."""
+    smallest to the largest asked (:func:`solvers.regulated.regulated_scales`: 0.125 apart
+    in 1/scale); their fixed-interface modes below ``scale_band`` join the basis, and their
+    reduced K and M are stored (``sample_scales``, ``K_samples`` less the droppers'
+    tangent, ``M_samples``, ``droppers``) and interpolated by :meth:`ReducedBody.stiffness`
+    (:mod:`solvers.regulated`). ``K_E`` and ``K_G`` stay those at ``T`` (the affine form
+    exporters write). ``samples``: those regulated lines' matrices when already built
+    (:func:`solvers.regulated.regulated_samples`)."""
     t0 = time.perf_counter()
     asm = assembly or prepare(model, mass=mass)
     u = static.final.reshape(-1)
@@ -230,56 +230,12 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
         samples = ()
         if regulated and len(tension_scales):
             samples = regulated_samples(model, regulated_scales(tension_scales), free, mass)
+    drops = (asm, dropper_rows(asm, free), dropper_state(asm, u)) if samples else None
     return reduce_matrices(Kf, Mf, free, interface, f_max, node_ids=model.nodes.ids.copy(),
                            xyz=xyz, node_mass=node_mass, groups=groups, tensions=tensions,
                            K_G_parts=KG, attachment=attachment, t0=t0,
                            tension_scales=tension_scales, scale_band=scale_band,
-                           samples=samples)
-
-
-def regulated_scales(tension_scales, step: float = SAMPLE_STEP) -> np.ndarray:
-    """Sample scales (ascending) covering ``min(tension_scales, 1)`` to
-    ``max(tension_scales, 1)``, evenly spaced in ``1/scale`` at most ``step`` apart (denser
-    at low tension, where the sag changes fastest), with 1 and the scales asked among
-    them."""
-    x = np.asarray(tension_scales, float)
-    if not len(x) or np.any(~(x > 0)):
-        raise InputError(f"tension scales must be positive numbers, not {list(x)}")
-    u_lo, u_hi = 1.0 / max(x.max(), 1.0), 1.0 / min(x.min(), 1.0)
-    below = np.linspace(u_lo, 1.0, int(np.ceil((1.0 - u_lo) / step - 1e-9)) + 1)
-    above = np.linspace(1.0, u_hi, int(np.ceil((u_hi - 1.0) / step - 1e-9)) + 1)
-    grid = np.union1d(1.0 / np.concatenate([above[::-1], below[-2::-1]]), x)
-    return grid[np.append(True, np.diff(np.log(grid)) > 1e-9)]  # the scales asked among them
-
-
-def regulated_samples(model: Model, scales, free: np.ndarray, mass: str = "mixed"):
-    """``[(scale, K, M)]``: free-DOF tangent stiffness and mass of ``model`` regulated at
-    each of ``scales`` other than 1 (form-found again; see
-    :func:`solvers.formfinding.regulated`)."""
-    from solvers.formfinding import regulated
-
-    if not len(model.points):
-        raise InputError("a body regulated at other tensions needs a line with survey "
-                         "points to form-find (the contact wire's target heights)")
-    out = []
-    for s in scales:
-        if s == 1.0:
-            continue
-        t = time.perf_counter()
-        try:
-            ff = regulated(model, float(s))
-        except ConvergenceError as exc:
-            raise InputError(f"the line cannot be regulated at {s:.3g} T ({exc}); at low "
-                             f"tension its messenger sags onto the contact wire: narrow the "
-                             f"tension range") from None
-        asm = prepare(ff.model, mass=mass)
-        if not np.array_equal(asm.dof.free, free):
-            raise InputError(f"the line regulated at {s:g} T has other free DOF")
-        _, _, K = internal_force(asm, ff.static.final.reshape(-1), asm.unstressed)
-        out.append((float(s), K[free][:, free].tocsc(), asm.M[free][:, free].tocsc()))
-        log.info("regulated at %.3g T (droppers found again) in %.1f s", s,
-                 time.perf_counter() - t)
-    return out
+                           samples=samples, droppers=drops)
 
 
 def tension_groups(model: Model, asm: Assembly, u: np.ndarray, N: np.ndarray,
@@ -309,13 +265,17 @@ def tension_groups(model: Model, asm: Assembly, u: np.ndarray, N: np.ndarray,
 def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_ids,
                     xyz=None, node_mass=None, groups=(), tensions=(), K_G_parts=(),
                     attachment=None, t0: float | None = None, tension_scales=(),
-                    scale_band: float | None = None, samples=()) -> ReducedBody:
+                    scale_band: float | None = None, samples=(),
+                    droppers=None) -> ReducedBody:
     """Craig-Bampton of free-DOF matrices ``Kf``, ``Mf`` (sparse; row k is the global DOF
     ``free[k]`` = 6 * node position + component). ``K_G_parts``: geometric stiffness per
     unit tension of ``groups`` on the same rows (none for matrices from elsewhere).
     ``tension_scales``, ``scale_band``: see :func:`craig_bampton` (needs ``K_G_parts``).
-    ``samples``: ``[(scale, K, M)]`` of the line regulated at other tensions (same rows);
-    their modes replace the rescaled ones, and their reduced matrices are kept."""
+    ``samples``: ``[(scale, K, M, dropper state)]`` of the line regulated at other
+    tensions (same rows; :func:`solvers.regulated.regulated_samples`); their modes replace
+    the rescaled ones, and their reduced matrices are kept, the droppers apart
+    (``droppers``: the assembly, :func:`~solvers.regulated.dropper_rows` and the
+    :func:`~solvers.regulated.dropper_state` at ``T``)."""
     t0 = time.perf_counter() if t0 is None else t0
     Kf, Mf = Kf.tocsc(), Mf.tocsc()
     where = np.full(int(free.max()) + 1 if len(free) else 0, -1)
@@ -342,7 +302,7 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     if samples:
         parts = _enrich(parts, Kii, Mii, [
             eigen_by_parts(Ks[interior][:, interior].tocsc(), Ms[interior][:, interior].tocsc(),
-                           -1.0, band) for _, Ks, Ms in samples])
+                           -1.0, band) for _, Ks, Ms, _ in samples])
     elif scales:
         if not len(K_G_parts):
             raise InputError("tension scales need the geometric stiffness per tension group "
@@ -408,10 +368,15 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     K_E = K_r - np.tensordot(tens, K_G, axes=1) if len(tens) else K_r
     sampled = {}
     if samples:
-        at = sorted([(1.0, None, None)] + list(samples), key=lambda x: x[0])
-        sampled = dict(sample_scales=np.array([x for x, _, _ in at]),
-                       K_samples=np.array([K_r if A is None else project(A) for _, A, _ in at]),
-                       M_samples=np.array([M_r if B is None else project(B) for _, _, B in at]))
+        asm, rows, state = droppers
+        at = sorted([(1.0, Kf, Mf, state)] + list(samples), key=lambda x: x[0])
+        drops = Droppers.build(T, rows, asm, [st for *_, st in at])
+        sampled = dict(sample_scales=np.array([x for x, *_ in at]),
+                       K_samples=np.array([(K_r if A is Kf else project(A))
+                                           - drops.at_sample(i)
+                                           for i, (_, A, _, _) in enumerate(at)]),
+                       M_samples=np.array([M_r if B is Mf else project(B)
+                                           for _, _, B, _ in at]), droppers=drops)
     modal = M_r[n_b:, n_b:]
     off = modal - np.diag(np.diag(modal))
     n_att = int(np.isnan(lam).sum())

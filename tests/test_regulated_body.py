@@ -110,6 +110,33 @@ def test_regulated_en50318_body_over_the_range_it_can_hang_in(tmp_path):
         assert _frequencies_against(body, regulated(line, scale), scale) < 0.01
 
 
+def test_short_droppers_are_rebuilt_from_their_state_not_interpolated(tmp_path):
+    """Re200 (3 spans, staggered, 3D) regulated down to 0.55 T: the shortest dropper is
+    0.16 m there, and its stiffness EA / L0 goes as one over a length that heads for zero,
+    which no polynomial in 1/s follows. The body rebuilds the droppers' tangent from their
+    interpolated lengths and forces: within 1 % of full regulated runs between samples
+    (measured <= 0.15 %); interpolating the droppers with the rest is 8.7 % off at 0.6 T."""
+    import dataclasses
+
+    from catenary_io.design import generate
+    from catenary_io.mesh import build_model
+    from catenary_io.presets import re200
+    from converters.reduce import reduce_line
+
+    model = build_model(generate(re200(3)))
+    body = reduce_line(model, tmp_path / "b.h5", fmax=FMAX, tension_range=(0.55, 2.0),
+                       regulated=True)
+    merged = dataclasses.replace(body, droppers=None, K_samples=np.array(
+        [body._sample_K(i) for i in range(len(body.sample_scales))]))
+    line = form_find(model).model
+    merged_errors = []
+    for scale in (0.56, 0.6):
+        full = regulated(line, scale)
+        assert _frequencies_against(body, full, scale) < 0.01
+        merged_errors.append(_frequencies_against(merged, full, scale))
+    assert max(merged_errors) > 0.02
+
+
 def test_the_kept_geometry_misses_the_regulated_line(regulated_body, benchmark_line):
     """Why the samples: the affine form on the geometry at T, even with the rescaled
     line's modes in its basis, is several % off the line regulated at 0.5 T (the
@@ -170,7 +197,7 @@ def test_regulated_needs_a_tension_range_on_the_command_line(tmp_path):
 
 
 def test_regulated_scales_cover_the_range_evenly_in_inverse_tension():
-    from solvers.reduction import regulated_scales
+    from solvers.regulated import regulated_scales
 
     s = regulated_scales((0.5, 2.0))
     assert s[0] == 0.5 and s[-1] == 2.0 and 1.0 in s and np.all(np.diff(s) > 0)
