@@ -97,7 +97,7 @@ def test_regulated_body_against_full_runs_from_half_to_twice_the_tension(regulat
 def test_regulated_en50318_body_over_the_range_it_can_hang_in(tmp_path):
     """EN 50318 (no presag, elastic supports) cannot hang at 0.5 T (see below); over
     0.6-2 T its regulated body against full regulated runs at the ends and between the
-    samples: within 1 % below 10 Hz (measured <= 0.24 %; the affine form is 9 % off
+    samples: within 1 % below 10 Hz (measured <= 0.2 %; the affine form is 9 % off
     at 0.5 T against a nonlinear run)."""
     from converters.reduce import reduce_line
 
