@@ -88,6 +88,16 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
 MAC_MODES = 500  # modes paired by MAC in the checks (the Hungarian pairing is cubic)
 
 
+def index_error(reduced: np.ndarray, full: np.ndarray) -> float:
+    """Largest relative error of the body's frequencies ``reduced`` against the full
+    model's ``full``, mode by mode in order; a body with fewer modes misses some: inf."""
+    if not len(full):
+        return 0.0
+    if len(reduced) != len(full):
+        return float(np.inf)
+    return float(np.max(np.abs(reduced / full - 1)))
+
+
 def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
     """The checks stored with a body (FEMBS-style), against the full model ``full``
     (its modes, at least to ``fmax``):
@@ -121,9 +131,7 @@ def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
     fixed = body.frequencies(fixed=np.arange(n_b))
     cb = body.fixed_interface_hz[body.fixed_interface_hz < fmax]
     out = {"full_modes_below_fmax": int(len(f_full)), "fmax_hz": fmax,
-           # a body with fewer modes than the full model below fmax misses some: inf
-           "max_frequency_error": float(np.max(np.abs(red / f_full - 1)))
-           if len(red) == len(f_full) and len(red) else (0.0 if not len(f_full) else np.inf),
+           "max_frequency_error": index_error(red, f_full),
            "fixed_interface_frequency_error": float(np.max(np.abs(fixed[:len(cb)] / cb - 1)))
            if len(cb) else 0.0}
     k = min(len(f_full), MAC_MODES, q.shape[1])
@@ -179,9 +187,7 @@ def regulated_checks(body, samples, scales, fmax: float) -> dict:
             K, M, -1.0, (2 * np.pi * fmax) ** 2)]))
         full = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
         red = body.frequencies(body.tensions * s)
-        red = red[red > 0][: len(full)]
-        errors.append(float(np.max(np.abs(red / full - 1))) if len(red) == len(full)
-                      and len(full) else (0.0 if not len(full) else np.inf))
+        errors.append(index_error(red[red > 0][: len(full)], full))
     return {"regulated_scales": np.asarray(body.sample_scales, float),
             "regulated_check_scales": np.asarray([s for s in scales if float(s) != 1.0],
                                                  float),

@@ -32,7 +32,7 @@ from solvers.statics import NonlinearSettings, solve_static
 log = logging.getLogger(__name__)
 REGULATION_PASSES = 30  # at most this many form-findings per regulated line (regulated)
 # m: the messenger comes to rest this close to where it was hung. 1 mm left 0.4 % of noise
-# in the lowest frequencies of Re200 at 0.55 T (0.1 mm: 1e-4, as 0.01 mm)
+# in the lowest frequencies of Re200 at 0.55 T; 0.1 mm agrees with 0.01 mm to 1e-4
 REGULATION_TOL = 1e-4
 
 
@@ -207,8 +207,6 @@ def _report(model, asm, static, droppers, sel, history, initial) -> FormFindingR
         dropper_force=N[droppers], dropper_length=asm.unstressed[droppers],
         dropper_inclination=incl, dropper_names=names, wire_stress=wires,
         iterations=tuple(history))
-
-
 
 
 def regulated(model: Model, scale: float, **kwargs) -> FormFindingResult:

@@ -369,13 +369,14 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     sampled = {}
     if samples:
         asm, rows, state = droppers
-        at = sorted([(1.0, Kf, Mf, state)] + list(samples), key=lambda x: x[0])
+        # the reduction tension itself (its matrices are projected already: None)
+        at = sorted([(1.0, None, None, state)] + list(samples), key=lambda x: x[0])
         drops = Droppers.build(T, rows, asm, [st for *_, st in at])
         sampled = dict(sample_scales=np.array([x for x, *_ in at]),
-                       K_samples=np.array([(K_r if A is Kf else project(A))
+                       K_samples=np.array([(K_r if A is None else project(A))
                                            - drops.at_sample(i)
                                            for i, (_, A, _, _) in enumerate(at)]),
-                       M_samples=np.array([M_r if B is Mf else project(B)
+                       M_samples=np.array([M_r if B is None else project(B)
                                            for _, _, B, _ in at]), droppers=drops)
     modal = M_r[n_b:, n_b:]
     off = modal - np.diag(np.diag(modal))

@@ -153,9 +153,8 @@ def regulated_samples(model: Model, scales, free: np.ndarray, mass: str = "mixed
         try:
             ff = regulated(model, float(s))
         except ConvergenceError as exc:
-            raise InputError(f"the line cannot be regulated at {s:.3g} T ({exc}); at low "
-                             f"tension its messenger sags onto the contact wire: narrow the "
-                             f"tension range") from None
+            raise InputError(f"the line cannot be regulated at {s:.3g} T ({exc}): narrow "
+                             f"the tension range") from None
         asm = prepare(ff.model, mass=mass)
         if not np.array_equal(asm.dof.free, free):
             raise InputError(f"the line regulated at {s:g} T has other free DOF")
