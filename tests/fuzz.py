@@ -7,12 +7,13 @@ a BOM, CRLF line ends, very long lines. The reader must either refuse the file w
 ``CatenaryError`` (naming the file, and the line for a text format) or return something
 whose invariants hold; any other exception, or a case over 20 s, fails the test.
 
-The budget is fixed (``CASES`` examples per reader, derandomised, no example database),
-so CI runs the same cases every time.
+The budget is fixed (``CASES`` = 1000 examples per reader, derandomised, no example
+database), so CI runs the same cases every time.
 """
 
 from __future__ import annotations
 
+import os
 import re
 from datetime import timedelta
 from pathlib import Path
@@ -22,7 +23,8 @@ from hypothesis import strategies as st
 
 from catenary_io.errors import CatenaryError, InputError
 
-CASES = 1000
+# CI runs the full budget; CATENARY_FUZZ_CASES lowers it while developing a reader
+CASES = int(os.environ.get("CATENARY_FUZZ_CASES", "1000"))
 
 FUZZ = settings(
     max_examples=CASES,
