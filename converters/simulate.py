@@ -3,7 +3,9 @@
 A line is prepared once (form-finding when the model has target geometry, else the
 nonlinear static solve; then the linearisation), and every speed of a sweep reuses it. A
 sweep runs its cases in parallel processes on this machine, or on a Dask cluster when a
-scheduler address is given (``pip install 'catenary-toolkit[cluster]'``).
+scheduler address is given (``pip install 'catenary-toolkit[cluster]'``). Never more
+processes x BLAS threads than cores (:func:`solvers.threads.sweep_layout`): a worker runs
+one case at a time with one BLAS thread, and ``--workers`` above the cores is capped.
 
 Outputs per case (``<name>_<speed>kmh``): an HDF5 file of the time histories, a PNG of
 the contact force and the uplift, and a JSON of the statistics.
@@ -13,7 +15,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import re
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -26,6 +27,7 @@ from catenary_io import atomic
 from catenary_io.errors import InputError, Problem
 from catenary_io.model import Model
 from catenary_io.pantograph import read_pantograph
+from solvers import threads
 from solvers.dynamics import LinearLine, linearise
 from solvers.interaction import InteractionResult, InteractionSettings, Pan, simulate
 from solvers.statistics import ContactStatistics, lowpass, statistics
@@ -100,6 +102,21 @@ def _run_one(line: LinearLine, pans: list[Pan], settings: InteractionSettings, e
     return result, [statistics(result, i) for i in range(len(pans))]
 
 
+def _run_on_worker(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
+                   blas_threads: int):
+    """A case on a Dask worker: its task threads share the process, so the BLAS limit is
+    the process's, set once rather than around each case (one case ending would restore
+    it under another)."""
+    threads.pin_worker(blas_threads)
+    return _run_one(line, pans, settings)
+
+
+def _pool(layout: threads.SweepLayout) -> ProcessPoolExecutor:
+    """The sweep's worker processes, each with ``layout.threads`` BLAS threads."""
+    return ProcessPoolExecutor(max_workers=layout.workers, initializer=threads.pin_worker,
+                               initargs=(layout.threads,))
+
+
 def run_cases(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
               speeds: list[float], *, workers: int | None = None,
               scheduler: str | None = None):
@@ -122,15 +139,17 @@ def run_cases(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
         client = scheduler if not isinstance(scheduler, str) else Client(scheduler)
         try:
             line_f = client.scatter(line, broadcast=True)
-            futures = [client.submit(_run_one, line_f, pans, c, pure=False) for c in cases]
+            per_task = threads.user_threads() or threads.LATENCY_BOUND
+            futures = [client.submit(_run_on_worker, line_f, pans, c, per_task, pure=False)
+                       for c in cases]
             return client.gather(futures)
         finally:
             if isinstance(scheduler, str):
                 client.close()
-    if len(cases) == 1 or workers == 1:
+    layout = threads.sweep_layout(len(cases), workers)
+    if layout.workers == 1:
         return [_run_one(line, pans, c) for c in cases]
-    n = workers or min(len(cases), os.cpu_count() or 1)
-    pool = ProcessPoolExecutor(max_workers=n)
+    pool = _pool(layout)
     try:
         out = list(pool.map(_run_one, [line] * len(cases), [pans] * len(cases), cases))
     except BaseException:
@@ -149,7 +168,7 @@ def write_case(folder: Path, stem: str, result: InteractionResult,
     from catenary_io.hdf5 import write_interaction
     from converters.plots import plot_interaction
 
-    folder.mkdir(parents=True, exist_ok=True)
+    atomic.output_folder(folder)  # and the temporaries a killed earlier run left
     filtered = [lowpass(p.force, result.settings.dt, result.settings.filter_hz)
                 for p in result.pans]
     files = [write_interaction(folder / f"{stem}.h5", result, stats, filtered),

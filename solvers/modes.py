@@ -12,6 +12,10 @@ SuperLU with symmetric ordering and no off-diagonal pivoting otherwise). Each sl
 solved by shift-invert Lanczos (ARPACK) around its centre, in standard form when the mass
 is diagonal (lumped), and checked against that count; a slice whose count does not match
 is solved again with a pivoting factorisation, then split.
+
+The extraction is latency-bound (many small BLAS calls around single-threaded banded
+solves) and runs with the BLAS threads of :mod:`solvers.threads` (one unless the user
+says otherwise): two threads were slower idle and 5-6x slower beside busy processes.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import scipy.sparse.linalg as sla
 from catenary_io.errors import InputError, SolverError
 from catenary_io.model import Model
 from catenary_io.results import ModesResult, StaticResult
+from solvers import threads
 from solvers.assembly import Assembly, internal_force, prepare
 
 log = logging.getLogger(__name__)
@@ -232,6 +237,7 @@ def _residual(K, M, vals, vecs) -> float:
     return float(np.max(r / np.maximum(scale, 1e-300)))
 
 
+@threads.limited()
 def eigen_band(K: sp.spmatrix, M: sp.spmatrix, lo: float, hi: float, *, tol: float = 0.0,
                slice_modes: int = SLICE_MODES, depth: int = 0):
     """Every eigenpair of ``K phi = lambda M phi`` with ``lo <= lambda < hi``."""
@@ -267,6 +273,7 @@ def _band(shifts, lo, hi, n_lo, n_hi, tol, slice_modes, depth, found):
     _band(shifts, mid, hi, n_mid, n_hi, tol, slice_modes, depth + 1, found)
 
 
+@threads.limited()
 def eigen_by_parts(K: sp.spmatrix, M: sp.spmatrix, lo: float, hi: float):
     """:func:`eigen_band` one mechanically independent part (tension section) at a time:
     ``[(dofs, eigenvalues, shapes on dofs), ...]`` for the parts with modes in the band."""
@@ -295,6 +302,7 @@ def components(K: sp.spmatrix, M: sp.spmatrix) -> list[np.ndarray]:
     return [np.where(label == k)[0] for k in range(n_parts)]
 
 
+@threads.limited()
 def solve_modes(model: Model, static: StaticResult | None = None,
                 request: EigenRequest | None = None, *, assembly: Assembly | None = None,
                 planar: bool | None = None, mass: str = "mixed",

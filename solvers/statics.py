@@ -26,6 +26,7 @@ import scipy.sparse.linalg as sla
 from catenary_io.errors import ConvergenceError, InputError
 from catenary_io.model import Model
 from catenary_io.results import Increment, StaticResult
+from solvers import threads
 from solvers.assembly import Assembly, internal_force, prepare
 
 log = logging.getLogger(__name__)
@@ -130,6 +131,7 @@ def _newton(asm: Assembly, u: np.ndarray, lam: float, s: NonlinearSettings):
     return u, Increment(lam, len(res_hist), False, tuple(res_hist), tuple(du_hist)), N
 
 
+@threads.limited()
 def solve_static(model: Model, settings: NonlinearSettings | None = None, *,
                  assembly: Assembly | None = None, u0: np.ndarray | None = None,
                  planar: bool | None = None) -> StaticResult:
@@ -194,6 +196,7 @@ def _result(model, us, lams, Ns, history) -> StaticResult:
         history=tuple(history), title="nonlinear static")
 
 
+@threads.limited()
 def solve_linear_static(model: Model, *, include_prestress: bool = True,
                         planar: bool | None = None) -> StaticResult:
     """Linear static about the reference geometry.
