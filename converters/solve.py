@@ -22,6 +22,7 @@ from catenary_io.hdf5 import write_results
 from catenary_io.model import Model
 from catenary_io.op2 import write_op2
 from catenary_io.results import ModesResult, StaticResult
+from solvers import threads
 from solvers.modes import EigenRequest, solve_modes
 from solvers.statics import NonlinearSettings, max_rotation, solve_static
 
@@ -44,29 +45,13 @@ DEFAULT_EIGEN = EigenRequest()
 def solve_line(model: Model, folder: Path, *, form_find: bool = False,
                eigen: EigenRequest | None = DEFAULT_EIGEN, settings: NonlinearSettings |
                None = None, mass: str = "mixed", plots: bool = True) -> SolveOutputs:
-    """Run the reference solver on ``model`` and write its result files into ``folder``."""
-    from solvers.formfinding import form_find as find
-
-    folder.mkdir(parents=True, exist_ok=True)
-    seconds = {}
-    ff = None
-    t = time.perf_counter()
-    if form_find:
-        ff = find(model, settings=settings)
-        model, static = ff.model, ff.static
-        seconds["form-finding + static"] = time.perf_counter() - t
-    else:
-        static = solve_static(model, settings)
-        seconds["static"] = time.perf_counter() - t
-    rot = max_rotation(static)
-    if rot > 0.1:
-        log.warning("largest nodal rotation %.3f rad: beyond the small-rotation range of the "
-                    "bending part (results of the axial part stay exact)", rot)
-    modes = None
-    if eigen is not None:
-        t = time.perf_counter()
-        modes = solve_modes(model, static, eigen, mass=mass)
-        seconds["modes"] = time.perf_counter() - t
+    """Run the reference solver on ``model`` and write its result files into ``folder``
+    (made if missing; the temporaries a killed earlier solve left there are removed)."""
+    atomic.output_folder(folder)
+    with threads.limited():
+        static, modes, ff, seconds = _solve(model, form_find, eigen, settings, mass)
+    if ff is not None:
+        model = ff.model
     out = SolveOutputs(model, static, modes, ff, seconds=seconds)
     title = f"{model.name} (catenary-toolkit {__version__})"
     out.files.append(write_op2(folder / "results.op2", static, modes, title=title))
@@ -87,6 +72,32 @@ def solve_line(model: Model, folder: Path, *, form_find: bool = False,
         if modes is not None and len(modes):
             out.files.append(plot_frequencies(modes, folder / "frequencies.png"))
     return out
+
+
+def _solve(model, form_find, eigen, settings, mass):
+    """The numerics of :func:`solve_line`: ``(static, modes, form-finding, seconds)``."""
+    from solvers.formfinding import form_find as find
+
+    seconds = {}
+    ff = None
+    t = time.perf_counter()
+    if form_find:
+        ff = find(model, settings=settings)
+        model, static = ff.model, ff.static
+        seconds["form-finding + static"] = time.perf_counter() - t
+    else:
+        static = solve_static(model, settings)
+        seconds["static"] = time.perf_counter() - t
+    rot = max_rotation(static)
+    if rot > 0.1:
+        log.warning("largest nodal rotation %.3f rad: beyond the small-rotation range of the "
+                    "bending part (results of the axial part stay exact)", rot)
+    modes = None
+    if eigen is not None:
+        t = time.perf_counter()
+        modes = solve_modes(model, static, eigen, mass=mass)
+        seconds["modes"] = time.perf_counter() - t
+    return static, modes, ff, seconds
 
 
 def f06_text(out: SolveOutputs) -> str:

@@ -9,6 +9,10 @@ before with the same no-pivoting rule) and solves at ``O(n w)`` per right-hand s
 block of right-hand sides in one pass. Without pivoting a pivot can be small when the
 shift lies very near an eigenvalue of a leading block; the eigen-solver checks every
 eigenpair's residual and falls back to a pivoting LU when a slice does not converge.
+
+The loops are serial (no ``parallel=True``: a solve at ``O(n w)`` is too short to share),
+so numba's thread layer and ``NUMBA_NUM_THREADS`` play no part; the threads around them
+are :mod:`solvers.threads`'s.
 """
 
 from __future__ import annotations
