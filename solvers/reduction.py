@@ -364,10 +364,17 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     T[np.ix_(interior, n_b + n_modes + np.arange(R.shape[1]))] = R
 
     def project(A):
-        """``T^T A T`` a block of columns at a time (no full-size product in memory)."""
-        out = np.empty((T.shape[1], T.shape[1]))
-        for c in range(0, T.shape[1], PROJECT_COLUMNS):
-            out[:, c:c + PROJECT_COLUMNS] = T.T @ (A @ T[:, c:c + PROJECT_COLUMNS])
+        """``T^T A T`` of a symmetric ``A``, a block of columns at a time (no full-size
+        product in memory): only the blocks on and above the diagonal are multiplied
+        (half the work of the dense product), the rest mirrored."""
+        n = T.shape[1]
+        out = np.empty((n, n))
+        for c in range(0, n, PROJECT_COLUMNS):
+            e = min(c + PROJECT_COLUMNS, n)
+            out[:e, c:e] = T[:, :e].T @ (A @ T[:, c:e])
+        for c in range(0, n, PROJECT_COLUMNS):
+            e = min(c + PROJECT_COLUMNS, n)
+            out[e:, c:e] = out[c:e, e:].T
         return out
 
     M_r = project(Mf)
