@@ -116,15 +116,8 @@ def _rayleigh(body, damping, damping_band) -> tuple[float, float]:
     return d["damping_alpha"], d["damping_beta"]
 
 
-def add_clamped_body(mbs, body, *, tensions=None, damping: float | None = None,
-                     damping_band: tuple[float, float] | None = None) -> dict:
-    """The fast path for a line held by the ground (a catenary's anchors and supports):
-    the body's reduced coordinates as one ``NodeGenericODE2`` of an ``ObjectGenericODE2``,
-    ``M q'' + D q' + K q = f`` with the body's M, K (at ``tensions``) and Rayleigh D, no
-    floating frame (whose terms a clamped line does not need: about 50x faster a step).
-    Returns ``{'node', 'object', 'size'}``; loads go in through the object's
-    ``forceVector`` (:func:`generalized_force`), displacements come out through
-    :func:`node_displacement`."""
+def _generic_items():
+    """Exudyn's generic ODE2 node and object, and a dense matrix container maker."""
     try:
         import exudyn as exu
         from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2
@@ -135,6 +128,20 @@ def add_clamped_body(mbs, body, *, tensions=None, damping: float | None = None,
         c = exu.MatrixContainer()
         c.SetWithDenseMatrix(np.asarray(A, float), useDenseMatrix=True)
         return c
+
+    return NodeGenericODE2, ObjectGenericODE2, container
+
+
+def add_clamped_body(mbs, body, *, tensions=None, damping: float | None = None,
+                     damping_band: tuple[float, float] | None = None) -> dict:
+    """The fast path for a line held by the ground (a catenary's anchors and supports):
+    the body's reduced coordinates as one ``NodeGenericODE2`` of an ``ObjectGenericODE2``,
+    ``M q'' + D q' + K q = f`` with the body's M, K (at ``tensions``) and Rayleigh D, no
+    floating frame (whose terms a clamped line does not need: about 50x faster a step).
+    Returns ``{'node', 'object', 'size'}``; loads go in through the object's
+    ``forceVector`` (:func:`generalized_force`), displacements come out through
+    :func:`node_displacement`."""
+    NodeGenericODE2, ObjectGenericODE2, container = _generic_items()
 
     r = body.size
     a, b = _rayleigh(body, damping, damping_band)
@@ -159,3 +166,72 @@ def generalized_force(body, node_id: int, force) -> np.ndarray:
 def node_displacement(body, q, node_id: int) -> np.ndarray:
     """Translations ``(3,)`` [m] of one of our nodes for reduced coordinates ``q``."""
     return nodal_shapes(body, [node_id])[:, 0, :3].T @ np.asarray(q, float)
+
+
+def add_chain(mbs, chain, *, scale: float | None = None, damping: float | None = None,
+              damping_band: tuple[float, float] | None = None) -> dict:
+    """A chain of clamped bodies (:mod:`solvers.chain`) joined in Exudyn: each body an
+    ``ObjectGenericODE2`` as in :func:`add_clamped_body`, over its nodes: one
+    ``NodeGenericODE2`` per joint, holding the DOF the joined bodies share (their cut
+    nodes' coordinates), and one for the body's own coordinates. Exudyn assembles the
+    joined bodies' matrices at the shared nodes, so the chain is joined by interface
+    compatibility, no constraint equations. ``scale``: every tension scaled by it.
+    Returns ``{'coordinates': each body's coordinates in Exudyn's ODE2 vector order of
+    the chain's assembled vector, 'nodes', 'objects'}``."""
+    NodeGenericODE2, ObjectGenericODE2, container = _generic_items()
+
+    def node(n):
+        zero = [0.0] * n
+        return mbs.AddNode(NodeGenericODE2(referenceCoordinates=zero, initialCoordinates=zero,
+                                           initialCoordinates_t=zero,
+                                           numberOfODE2Coordinates=n))
+
+    maps, _, _ = chain.coordinate_map()
+    # assembled coordinates shared by two or more bodies, grouped by the pair of bodies
+    owners: dict = {}
+    for k, idx in enumerate(maps):
+        for c in idx:
+            owners.setdefault(int(c), []).append(k)
+    shared: dict = {}
+    for c, ks in owners.items():
+        if len(ks) > 1:
+            shared.setdefault(tuple(ks), []).append(c)
+    joint_nodes = {ks: (node(len(cs)), cs) for ks, cs in sorted(shared.items())}
+    objects, nodes, order, perms = [], [], [], []
+    for k, (body, idx) in enumerate(zip(chain.bodies, maps, strict=True)):
+        mine = [(n, cs) for ks, (n, cs) in joint_nodes.items() if k in ks]
+        joint_cols = [c for _, cs in mine for c in cs]
+        own = [c for c in idx if len(owners[int(c)]) == 1]
+        local = node(len(own))
+        where = {int(c): i for i, c in enumerate(idx)}
+        perm = np.array([where[int(c)] for c in joint_cols + own])
+        K = body.K if scale is None else body.stiffness(scale * body.tensions)
+        K, M = K[np.ix_(perm, perm)], body.M[np.ix_(perm, perm)]
+        a, b = _rayleigh(body, damping, damping_band)
+        objects.append(mbs.AddObject(ObjectGenericODE2(
+            nodeNumbers=[n for n, _ in mine] + [local], massMatrix=container(M),
+            stiffnessMatrix=container(K), dampingMatrix=container(a * M + b * K),
+            forceVector=[0.0] * len(perm))))
+        nodes.append(local)
+        order.append(own)
+        perms.append(perm)
+    # Exudyn numbers ODE2 coordinates node by node in the order the nodes were added
+    coordinates = [c for _, cs in joint_nodes.values() for c in cs] + [
+        c for own in order for c in own]
+    return {"coordinates": np.array(coordinates, int), "nodes": nodes, "objects": objects,
+            "joint_nodes": [n for n, _ in joint_nodes.values()], "permutations": perms}
+
+
+def chain_force(chain, model, item: dict, node_id: int, fz: float) -> tuple[int, np.ndarray]:
+    """``(object, forceVector)``: a vertical force ``fz`` [N] at one of the line's nodes
+    as the generalized force of the body that holds it (in that Exudyn object's
+    coordinate order; set it with ``mbs.SetObjectParameter(object, 'forceVector', f)``)."""
+    from solvers.chain import _owners
+
+    maps, _, _ = chain.coordinate_map()
+    row = np.array([6 * int(model.nodes.index([node_id])[0]) + 2])
+    for k, (take, r, body, _) in enumerate(_owners(chain, model, row, maps)):
+        if take[0]:
+            return item["objects"][k], fz * body.basis[r[0]][item["permutations"][k]]
+    raise InputError(f"node {node_id} is in none of the chain's bodies (or its vertical "
+                     "DOF is fixed)")

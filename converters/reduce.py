@@ -35,17 +35,10 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     checks (``damping_*``) and printed by the CLI. Returns the body.
     """
     from solvers.assembly import prepare
-    from solvers.formfinding import form_find
     from solvers.modes import EigenRequest, solve_modes
     from solvers.reduction import craig_bampton, interface_dofs
-    from solvers.statics import solve_static
 
-    if static is None:
-        if len(model.points):
-            ff = form_find(model)
-            model, static = ff.model, ff.static
-        else:
-            static = solve_static(model)
+    model, static = equilibrium(model, static)
     nodes = model.points.node[np.isin(model.points.role, list(roles))]
     if not len(nodes):
         raise InputError(f"no survey points with roles {', '.join(roles)} to use as interface")
@@ -78,21 +71,43 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     body.checks.update(damping_checks(damping, band))
     D = body.rayleigh_damping(damping, *band)
     write_body(output, body, model.name)
-    pos = export_nodes(model, body, mbdyn_nodes)
+    write_consumers(model, body, D, mbdyn=mbdyn, sid=sid, nodes=mbdyn_nodes, title=model.name)
+    return body
+
+
+def write_consumers(model: Model, body, damping: np.ndarray, *, mbdyn: Path | None = None,
+                    sid: Path | None = None, nodes: str = "points", title: str = "") -> None:
+    """A body's files for the multibody codes: MBDyn's ``.fem`` and SID_FEM, at the
+    exported ``nodes`` (:func:`export_nodes`), with the damping matrix ``damping``."""
+    pos = export_nodes(model, body, nodes)
     if mbdyn is not None:
         from catenary_io.mbdyn import write_mbdyn_fem
 
         # every node's mass (group 11, for a moving modal node) only when all are exported:
         # otherwise the rigid-body inertia (group 12), right for a clamped line
-        write_mbdyn_fem(mbdyn, body, model.nodes.ids[pos], body.xyz[pos], damping=D,
-                        title=model.name, all_masses=mbdyn_nodes == "all")
+        write_mbdyn_fem(mbdyn, body, body.node_ids[pos], body.xyz[pos], damping=damping,
+                        title=title, all_masses=nodes == "all")
     if sid is not None:
         from catenary_io.sid import write_sid
 
         anchors = tension_anchors(model, body)
-        pos = np.union1d(pos, [p for items in anchors.values() for p, _ in items])
-        write_sid(sid, body, pos, anchors, D, title=model.name)
-    return body
+        pos = np.union1d(pos, [p for items in anchors.values() for p, _ in items]).astype(int)
+        write_sid(sid, body, pos, anchors, damping, title=title)
+
+
+def equilibrium(model: Model, static=None):
+    """``(model, static)``: the line form-found (when it has survey points) or solved
+    statically, unless ``static`` is given already."""
+    if static is not None:
+        return model, static
+    if len(model.points):
+        from solvers.formfinding import form_find
+
+        ff = form_find(model)
+        return ff.model, ff.static
+    from solvers.statics import solve_static
+
+    return model, solve_static(model)
 
 
 def damping_checks(ratio: float, band: tuple[float, float]) -> dict:
@@ -233,32 +248,38 @@ def regulated_checks(body, samples, scales, fmax: float) -> dict:
 
 
 def tension_anchors(model: Model, body) -> dict:
-    """``{group index: [(node position, unit pull direction)]}``: where each tension group
-    of the body is pulled (the model's tension forces)."""
+    """``{group index: [(node position in the body, unit pull direction)]}``: where each
+    tension group of the body is pulled (the model's tension forces on the body's nodes;
+    a body of a chain holds some of them, or none)."""
+    from catenary_io.model import id_positions
+
     role_of = {}
     for i, w in enumerate(model.wires):
         for n in model.wire_nodes(i):
             role_of.setdefault(int(n), w.role)
     out: dict = {}
-    for node, vec in zip(model.forces.node, model.forces.vector, strict=True):
+    pos = id_positions(body.node_ids, model.forces.node)
+    for node, vec, p in zip(model.forces.node, model.forces.vector, pos, strict=True):
         role = role_of.get(int(node))
         norm = float(np.linalg.norm(vec))
-        if role in body.groups and norm > 0:
-            out.setdefault(body.groups.index(role), []).append(
-                (int(model.nodes.index([node])[0]), vec / norm))
+        if role in body.groups and norm > 0 and p >= 0:
+            out.setdefault(body.groups.index(role), []).append((int(p), vec / norm))
     return out
 
 
 def export_nodes(model: Model, body, which: str) -> np.ndarray:
     """Node positions to export: ``interface``, ``points`` (interface plus every survey
     point: supports, droppers, steady arms, clamps) or ``all``."""
+    from catenary_io.model import id_positions
+
     inter = np.unique(body.interface_dofs // 6)
     if which == "interface":
         return inter
-    if which == "points":
-        return np.union1d(inter, model.nodes.index(model.points.node))
+    if which == "points":  # (positions in the body: a chain's body holds part of the line)
+        pts = id_positions(body.node_ids, model.points.node)
+        return np.union1d(inter, pts[pts >= 0])
     if which == "all":
-        return np.arange(len(model.nodes))
+        return np.arange(len(body.node_ids))
     raise InputError(f"export nodes must be interface, points or all, not {which!r}")
 
 

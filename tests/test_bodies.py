@@ -103,6 +103,7 @@ def test_exudyn_body_matches_the_full_model(reduced):
     mbs.AddLoad(LoadForceVector(markerNumber=m_load, loadVector=[0, 0, F]))
     mbs.Assemble()
     settings = exu.SimulationSettings()
+    settings.solutionSettings.writeSolutionToFile = False  # no solution/ folder in the cwd
     settings.solution.file.write = False  # no solution/ folder in the working directory
     mbs.SolveStatic(settings)
     w_exu = mbs.GetObjectOutputSuperElement(obj["oFFRFreducedOrder"],
@@ -221,6 +222,7 @@ def test_exudyn_clamped_fast_path_matches_the_full_model(reduced):
     f_exu = np.sqrt(np.sort(np.abs(lam))) / (2 * np.pi)
     np.testing.assert_allclose(f_exu[:30], body.frequencies()[:30], rtol=1e-8)
     settings = exu.SimulationSettings()
+    settings.solutionSettings.writeSolutionToFile = False  # no solution/ folder in the cwd
     settings.solution.file.write = False
     mbs.SolveStatic(settings)
     q = mbs.GetNodeOutput(item["node"], exu.OutputVariableType.Coordinates)

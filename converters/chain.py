@@ -1,0 +1,102 @@
+"""The ``reduce --max-coordinates`` pipeline: form-found line -> chain of bodies, each
+within the cap, with their consumers' files and the chain's checks.
+
+The chain is a folder (:mod:`catenary_io.chain_file`): ``chain.json``, a body file per
+body and, where asked, each body's SID_FEM and MBDyn ``.fem`` and the MBDyn main-input
+fragment that joins them. The checks (the joined chain against the full model: frequencies
+paired by MAC, static deflection at the contact wire's survey points, mass) are stored in
+``chain.json`` and in every body's file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from catenary_io.errors import InputError
+from catenary_io.model import Model
+from converters.reduce import DEFAULT_ROLES, damping_checks, equilibrium, write_consumers
+
+#: survey-point roles on the contact wire that get attachment vectors by default: every
+#: point a pantograph passes that holds something (the static check is at these points)
+CHAIN_ATTACHMENT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
+
+
+def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
+                      fmax: float = 30.0, mode_factor: float = 2.5, roles=DEFAULT_ROLES,
+                      attachment_roles=CHAIN_ATTACHMENT_ROLES, static=None, full_modes=None,
+                      sid: bool = False, mbdyn: bool = False, mbdyn_nodes: str = "points",
+                      damping: float = 0.02, damping_band=None, cuts_at: str = "mid-span",
+                      check: bool = True, progress=None):
+    """Reduce ``model`` to a chain of Craig-Bampton bodies of at most ``max_coordinates``
+    each (fixed-interface modes to ``mode_factor * fmax``) and write it into ``folder``.
+    ``check``: join the chain and compare it with the full model below ``fmax`` (needs
+    the full model's modes: ``full_modes`` when already solved). Returns the chain."""
+    from catenary_io.chain_file import body_file, write_chain
+    from solvers.assembly import prepare
+    from solvers.chain import chain_checks, chain_modes, reduce_chain
+    from solvers.modes import EigenRequest, solve_modes
+
+    model, static = equilibrium(model, static)
+    pts = model.points
+    interface = np.unique(pts.node[np.isin(pts.role, list(roles))])
+    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
+    attach = np.unique(pts.node[cw & np.isin(pts.role, list(attachment_roles))])
+    if len(attachment_roles) and not len(attach):
+        raise InputError(f"no contact-wire survey points with roles "
+                         f"{', '.join(attachment_roles)} for attachment vectors")
+    asm = prepare(model)
+    chain = reduce_chain(model, static, mode_factor * fmax, max_coordinates,
+                         interface_nodes=interface, attachment_nodes=attach, assembly=asm,
+                         cuts_at=cuts_at, progress=progress)
+    chain.checks.update(fmax_hz=fmax, mode_factor=mode_factor)
+    if check:
+        full = (full_modes if full_modes is not None
+                else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm))
+        chain.checks.update({f"chain_{k}": v for k, v in chain_checks(
+            chain, model, asm, static, full, fmax, load_nodes=attach).items()})
+        first = full.frequencies[full.frequencies > 0]
+    else:
+        first, _ = chain_modes(chain, fmax)
+    band = damping_band or (float(first[0]), fmax)
+    chain.checks.update(damping_checks(damping, band))
+    files = {}
+    folder = Path(folder)
+    for k, body in enumerate(chain.bodies):
+        body.checks.update(chain_body=k + 1, chain_bodies=len(chain.bodies),
+                           extent_m=chain.extents[k], mass=float(np.sum(body.node_mass)),
+                           **{key: v for key, v in chain.checks.items()
+                              if key.startswith(("chain_", "damping_", "fmax_hz"))})
+        stem = Path(body_file(k)).stem
+        names = {}
+        if sid or mbdyn:
+            D = body.rayleigh_damping(damping, *band)
+            if sid:
+                names["sid"] = f"{stem}.sid"
+            if mbdyn:
+                names["mbdyn"] = f"{stem}.fem"
+            write_consumers(model, body, D, mbdyn=folder / names["mbdyn"] if mbdyn else None,
+                            sid=folder / names["sid"] if sid else None, nodes=mbdyn_nodes,
+                            title=f"{model.name} body {k + 1}")
+        files[k] = names
+    write_chain(folder, chain, model.name, files)
+    return chain
+
+
+def chain_summary(chain) -> str:
+    """The chain and its checks in words."""
+    c = chain.checks
+    sizes = [b.size for b in chain.bodies]
+    text = (f"{len(chain.bodies)} bodies of {min(sizes)}-{max(sizes)} coordinates (cap "
+            f"{c['max_coordinates']}), {chain.size} joined, {c['cut_nodes']} cut nodes shared")
+    if "chain_max_frequency_error" in c:
+        text += (f"; {c['chain_full_modes_below_fmax']} modes below {c['fmax_hz']:g} Hz "
+                 f"within {100 * c['chain_max_frequency_error']:.2f} % (pairs by MAC; each "
+                 f"full mode {100 * c['chain_subspace_min']:.2f} % in the chain's span)")
+    if "chain_static_deflection_error" in c:
+        text += (f"; static deflection at {c['chain_static_load_points']} contact-wire points "
+                 f"within {100 * c['chain_static_deflection_error']:.2g} %")
+    if "chain_mass_error" in c:
+        text += f"; mass {c['chain_mass']:.1f} kg ({c['chain_mass_error']:.1e} from the model's)"
+    return text
