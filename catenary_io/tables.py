@@ -9,20 +9,40 @@ The survey format and the component library share this container::
                                   <- blank lines and '#' lines are ignored
 
 Every row remembers its line number so that later checks can name file, line and field.
-Quoting follows the ``csv`` module (``"a, b"`` holds a comma).
+Quoting follows the ``csv`` module (``"a, b"`` holds a comma). Lines end at ``\n``,
+``\r\n`` or ``\r`` (what an editor counts); byte-order marks are ignored.
+
+Limits: a header may name at most ``MAX_COLUMNS`` columns and a field may hold at most
+the ``csv`` module's 131 072 characters; no table of ours comes near either, so a file
+that does is refused as damaged rather than read slowly.
+
+Numbers (:meth:`FieldReader.number`) are plain decimal ASCII (``12``, ``-0.5``,
+``1.2e3``); ``nan`` and ``inf`` are recognised only to be refused by name. A quantity may
+carry a plausible range (:class:`Plausible`, in SI after unit conversion): a value
+outside it is refused with the range and the reason, unless the quantity is in the
+reader's ``allow`` set (the survey's ``[line] allow_out_of_range`` key) or the range is a
+hard one (``expert=False``).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from catenary_io.errors import FormatError, InputError, Problem
 
 _TABLE = re.compile(r"^\[\s*([A-Za-z_][A-Za-z0-9_]*)\s*\]$")
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", re.ASCII)
+_NAN = ("nan", "+nan", "-nan")
+_INF = ("inf", "+inf", "-inf", "infinity", "+infinity", "-infinity")
+BOM = "\ufeff"
+MAX_COLUMNS = 1000  # our widest table has 10 columns
 
 
 @dataclass
@@ -56,7 +76,8 @@ def parse_tables(text: str, source: str = "<string>") -> dict[str, Table]:
     tables: dict[str, Table] = {}
     problems: list[Problem] = []
     current: Table | None = None
-    for number, raw in enumerate(text.splitlines(), start=1):
+    for number, raw in enumerate(_LINE_BREAK.split(text), start=1):
+        raw = raw.lstrip(BOM)
         stripped = raw.strip()
         if not stripped or stripped.startswith("#"):
             continue
@@ -70,25 +91,19 @@ def parse_tables(text: str, source: str = "<string>") -> dict[str, Table]:
             tables[name] = current
             continue
         if stripped.startswith("["):
-            problems.append(Problem(f"malformed table header '{stripped}' (expected [name])",
-                                    source, number))
+            problems.append(Problem(f"malformed table header '{_short(stripped)}' (expected "
+                                    "[name])", source, number))
             current = None
             continue
         if current is None:
             problems.append(Problem("data before the first [table] header", source, number))
             continue
-        fields = next(csv.reader(io.StringIO(raw)))
-        fields = [f.strip() for f in fields]
+        fields = _split_fields(raw, source, number, problems)
+        if fields is None:
+            continue
         if not current.columns:
-            empty = [i + 1 for i, f in enumerate(fields) if not f]
-            if empty:
-                problems.append(Problem(f"empty column name at position {empty[0]} in the header "
-                                        f"of [{current.name}]", source, number))
-            dup = {f for f in fields if fields.count(f) > 1 and f}
-            if dup:
-                problems.append(Problem(f"column '{sorted(dup)[0]}' named twice in the header of "
-                                        f"[{current.name}]", source, number))
-            current.columns = fields
+            problems.extend(_header_problems(fields, current.name, source, number))
+            current.columns = fields[:MAX_COLUMNS]
             current.header_line = number
             continue
         # trailing empty fields beyond the header are harmless (spreadsheet exports)
@@ -107,26 +122,65 @@ def parse_tables(text: str, source: str = "<string>") -> dict[str, Table]:
     return tables
 
 
+def _split_fields(raw: str, source: str, number: int,
+                  problems: list[Problem]) -> list[str] | None:
+    """The stripped CSV fields of one line, or None (problem recorded) if csv refuses it."""
+    try:
+        return [f.strip() for f in next(csv.reader(io.StringIO(raw)))]
+    except csv.Error as exc:  # a field over csv's 131 072-character limit
+        problems.append(Problem(f"cannot split the line into CSV fields ({exc}; the line has "
+                                f"{len(raw)} characters)", source, number))
+        return None
+
+
+def _header_problems(fields: list[str], table: str, source: str, number: int) -> list[Problem]:
+    problems = []
+    if len(fields) > MAX_COLUMNS:
+        problems.append(Problem(f"the header of [{table}] names {len(fields)} columns, more "
+                                f"than the {MAX_COLUMNS} a table may have", source, number))
+    empty = [i + 1 for i, f in enumerate(fields) if not f]
+    if empty:
+        problems.append(Problem(f"empty column name at position {empty[0]} in the header "
+                                f"of [{table}]", source, number))
+    dup = sorted(name for name, n in Counter(fields).items() if n > 1 and name)
+    if dup:
+        problems.append(Problem(f"column '{dup[0]}' named twice in the header of [{table}]",
+                                source, number))
+    return problems
+
+
+def _line_at(data: bytes, offset: int) -> int:
+    """The 1-based line (as :func:`parse_tables` counts them) of byte ``offset``."""
+    return len(_LINE_BREAK.split(data[:offset].decode("utf-8", "replace")))
+
+
 def read_tables(path: str | Path) -> dict[str, Table]:
-    """Read a multi-table CSV file. Missing, binary or empty files raise clear errors."""
+    """Read a multi-table CSV file. Missing, unreadable, binary, non-UTF-8 or empty files
+    raise clear errors (with the line where one applies)."""
     path = Path(path)
+    src = str(path)
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(Problem("file not found", str(path))) from None
+        raise InputError(Problem("file not found", src)) from None
     except IsADirectoryError:
-        raise InputError(Problem("is a folder, expected a file", str(path))) from None
-    if b"\x00" in data:
-        raise FormatError(Problem("binary file, expected a text (CSV tables) file", str(path)))
+        raise InputError(Problem("is a folder, expected a file", src)) from None
+    except OSError as exc:
+        raise InputError(Problem(f"cannot be read ({exc.strerror or exc})", src)) from None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise FormatError(Problem(f"binary file (a NUL byte at offset {nul}), expected a text "
+                                  "(CSV tables) file", src, _line_at(data, nul)))
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[: exc.start].count(b"\n") + 1
-        raise FormatError(Problem("not UTF-8 text", str(path), line)) from None
-    tables = parse_tables(text, str(path))
+        raise FormatError(Problem(f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                                  f"{exc.start}); save the file as UTF-8", src,
+                                  _line_at(data, exc.start))) from None
+    tables = parse_tables(text, src)
     if not tables:
-        raise FormatError(Problem("no [table] found (empty file or not a catenary table file)",
-                                  str(path)))
+        raise FormatError(Problem("no [table] found (empty file or not a catenary table file; "
+                                  "expected a [name] line)", src, 1))
     return tables
 
 
@@ -156,17 +210,42 @@ def dump_tables(tables: list[tuple[str, list[str], list[list]]], header: str = "
     return out.getvalue()
 
 
+@dataclass(frozen=True)
+class Plausible:
+    """The plausible range ``lo <= value <= hi`` of a quantity, in SI ``unit``.
+
+    ``why`` says where the bounds come from. A value outside is refused unless the
+    quantity is allowed (an expert's override); ``expert=False`` makes the range hard
+    (numbers beyond it are mistakes, not unusual lines).
+    """
+
+    lo: float
+    hi: float
+    unit: str
+    why: str
+    expert: bool = True
+
+    def __contains__(self, value: float) -> bool:
+        return self.lo <= value <= self.hi
+
+
+OVERRIDE_HINT = "to use it anyway, list '{}' in allow_out_of_range in the survey's [line] table"
+
+
 class FieldReader:
     """Convert the fields of one table's rows, collecting located problems.
 
     Every conversion failure is recorded (file, line, field, what was expected) and a
     neutral value returned, so a whole file is checked before one error is raised.
+    ``allow``: quantities whose plausible range is not enforced (``"all"`` for every one).
     """
 
-    def __init__(self, source: str, table: Table, problems: list[Problem]):
+    def __init__(self, source: str, table: Table, problems: list[Problem],
+                 allow: frozenset[str] = frozenset()):
         self.source = source
         self.table = table
         self.problems = problems
+        self.allow = allow
 
     def problem(self, row: Row | None, column: str | None, message: str) -> None:
         line = row.line if row is not None else self.table.line
@@ -207,29 +286,56 @@ class FieldReader:
         return value
 
     def number(self, row: Row, column: str, *, required: bool = True, scale: float = 1.0,
-               positive: bool = False, nonnegative: bool = False,
-               allow_inf: bool = False) -> float:
-        """Parse a float; NaN signals 'not given' (optional) or 'invalid' (recorded)."""
+               positive: bool = False, nonnegative: bool = False, allow_inf: bool = False,
+               plausible: Plausible | None = None, quantity: str | None = None) -> float:
+        """Parse a float and convert it to SI (times ``scale``); NaN signals 'not given'
+        (optional) or 'invalid' (recorded). ``plausible`` is checked on the SI value, under
+        the override name ``quantity`` (default: the column)."""
         value = row.get(column)
         if not value:
             if required:
                 self.problem(row, column, "is empty (a number is required)")
             return float("nan")
-        try:
-            number = float(value)
-        except ValueError:
-            self.problem(row, column, f"'{value}' is not a number")
-            return float("nan")
-        if number != number:
+        lowered = value.lower()
+        if lowered in _NAN:
             self.problem(row, column, "is NaN (a finite number is required)")
             return float("nan")
-        if number in (float("inf"), float("-inf")) and not (allow_inf and number > 0):
-            self.problem(row, column, f"'{value}' is infinite (a finite number is required)")
+        if not (_NUMBER.fullmatch(value) or lowered in _INF):
+            self.problem(row, column, f"'{_short(value)}' is not a number")
+            return float("nan")
+        number = float(value)
+        if math.isinf(number) and not (allow_inf and number > 0 and lowered in _INF):
+            what = "is infinite" if lowered in _INF else "is beyond the floating-point range"
+            self.problem(row, column, f"'{_short(value)}' {what} (a finite number is required)")
             return float("nan")
         if positive and not number > 0:
-            self.problem(row, column, f"{value} must be positive")
+            self.problem(row, column, f"{_short(value)} must be positive")
             return float("nan")
         if nonnegative and number < 0:
-            self.problem(row, column, f"{value} must not be negative")
+            self.problem(row, column, f"{_short(value)} must not be negative")
             return float("nan")
-        return number * scale
+        si = number * scale
+        if math.isnan(si) or math.isinf(number):  # unit unknown (reported) / allowed inf
+            return si
+        if math.isinf(si):
+            self.problem(row, column, f"{_short(value)} is too large (not finite in SI units)")
+            return float("nan")
+        if plausible is not None and si not in plausible:
+            return self._implausible(row, column, value, si, plausible, quantity or column)
+        return si
+
+    def _implausible(self, row: Row, column: str, value: str, si: float, bounds: Plausible,
+                     quantity: str) -> float:
+        if bounds.expert and (quantity in self.allow or "all" in self.allow):
+            return si
+        unit = f" {bounds.unit}" if bounds.unit else ""
+        shown = _short(value) if si == float(value) else f"{_short(value)} ({si:g}{unit})"
+        hint = f"; {OVERRIDE_HINT.format(quantity)}" if bounds.expert else ""
+        self.problem(row, column, f"{shown} is outside the plausible range {bounds.lo:g} to "
+                                  f"{bounds.hi:g}{unit} ({bounds.why}){hint}")
+        return float("nan")
+
+
+def _short(value: str, limit: int = 40) -> str:
+    """A field's text for a message, cut to ``limit`` characters."""
+    return value if len(value) <= limit else f"{value[:limit]}... ({len(value)} characters)"
