@@ -3,6 +3,11 @@
 The built-in library is ``catenary_io/data/library.csv`` (multi-table CSV, see
 :mod:`catenary_io.tables`). A user library file in the same format adds entries or
 replaces built-in ones by name. Values are converted to SI on reading.
+
+Every number is checked for its type, finiteness and sign, and against a plausible range
+(``CONDUCTOR_RANGES``, ``COMPONENT_RANGES``, in SI) wide enough for any overhead line
+conductor or fitting; a value outside is refused unless the quantity (its column name) is
+listed in the survey's ``[line] allow_out_of_range`` (see :mod:`catenary_io.survey`).
 """
 
 from __future__ import annotations
@@ -14,13 +19,28 @@ from importlib import resources
 from pathlib import Path
 
 from catenary_io.errors import InputError, Problem
-from catenary_io.tables import FieldReader, Table, parse_tables, read_tables
+from catenary_io.tables import FieldReader, Plausible, Table, parse_tables, read_tables
 
 CONDUCTOR_COLUMNS = ["name", "kind", "material", "area_mm2", "mass_kg_per_m", "E_GPa",
                      "alpha_1e-6_per_K", "EI_Nm2", "source"]
 COMPONENT_COLUMNS = ["name", "kind", "mass_kg", "kx_N_per_m", "ky_N_per_m", "kz_N_per_m",
                      "source"]
 COMPONENT_KINDS = ("dropper_clamp", "clamp", "steady_arm", "support", "insulator", "connector")
+
+# plausible ranges in SI, by column: wider than any catenary conductor or fitting made
+_STIFFNESS = Plausible(0.0, 1e10, "N/m", "stiffer than any support; 'inf' means rigid")
+CONDUCTOR_RANGES = {
+    "area_mm2": Plausible(1e-6, 1e-3, "m^2", "overhead line conductors are 1-1000 mm2"),
+    "mass_kg_per_m": Plausible(0.01, 20.0, "kg/m", "overhead line conductors weigh "
+                               "0.01-20 kg/m"),
+    "E_GPa": Plausible(1e9, 1e12, "Pa", "conductor moduli are 1-1000 GPa"),
+    "alpha_1e-6_per_K": Plausible(0.0, 1e-4, "1/K", "metals expand 0-100e-6 per K"),
+    "EI_Nm2": Plausible(0.0, 1e5, "N m^2", "a 1000 mm2 solid steel rod has EI ~ 1.6e4 N m2"),
+}
+COMPONENT_RANGES = {
+    "mass_kg": Plausible(0.0, 1000.0, "kg", "line fittings weigh up to a few hundred kg"),
+    "kx_N_per_m": _STIFFNESS, "ky_N_per_m": _STIFFNESS, "kz_N_per_m": _STIFFNESS,
+}
 
 
 @dataclass(frozen=True)
@@ -88,53 +108,73 @@ class Library:
 
 
 def parse_library(tables: dict[str, Table], source: str,
-                  problems: list[Problem] | None = None) -> Library:
-    """Read the [conductors] and [components] tables (either may be absent)."""
+                  problems: list[Problem] | None = None,
+                  allow: frozenset[str] = frozenset()) -> Library:
+    """Read the [conductors] and [components] tables (either may be absent).
+
+    ``allow``: quantities whose plausible range is not enforced (see the module docstring).
+    """
     own = problems is None
     problems = [] if own else problems
-    conductors: dict[str, Conductor] = {}
-    components: dict[str, Component] = {}
-    if "conductors" in tables:
-        table = tables["conductors"]
-        f = FieldReader(source, table, problems)
-        if f.check_columns(CONDUCTOR_COLUMNS[:8], ["source"]):
-            for row in table.rows:
-                name = f.text(row, "name")
-                if name in conductors:
-                    f.problem(row, "name", f"conductor '{name}' defined twice")
-                cond = Conductor(
-                    name=name,
-                    kind=f.text(row, "kind"),
-                    material=f.text(row, "material", required=False),
-                    area=f.number(row, "area_mm2", positive=True, scale=1e-6),
-                    mass_per_length=f.number(row, "mass_kg_per_m", positive=True),
-                    youngs_modulus=f.number(row, "E_GPa", positive=True, scale=1e9),
-                    thermal_expansion=f.number(row, "alpha_1e-6_per_K", nonnegative=True,
-                                               scale=1e-6),
-                    bending_stiffness=f.number(row, "EI_Nm2", nonnegative=True),
-                    source=f.text(row, "source", required=False),
-                )
-                if name:
-                    conductors[name] = cond
-    if "components" in tables:
-        table = tables["components"]
-        f = FieldReader(source, table, problems)
-        if f.check_columns(COMPONENT_COLUMNS[:3], COMPONENT_COLUMNS[3:]):
-            for row in table.rows:
-                name = f.text(row, "name")
-                if name in components:
-                    f.problem(row, "name", f"component '{name}' defined twice")
-                stiff = tuple(
-                    0.0 if not row.get(c) else f.number(row, c, nonnegative=True, allow_inf=True)
-                    for c in ("kx_N_per_m", "ky_N_per_m", "kz_N_per_m"))
-                comp = Component(name, f.text(row, "kind", choices=COMPONENT_KINDS),
-                                 f.number(row, "mass_kg", nonnegative=True), stiff,
-                                 f.text(row, "source", required=False))
-                if name:
-                    components[name] = comp
+
+    def reader(table: Table) -> FieldReader:
+        return FieldReader(source, table, problems, allow)
+
+    conductors = _entries(tables.get("conductors"), reader, "conductor", _conductor,
+                          (CONDUCTOR_COLUMNS[:8], ["source"]))
+    components = _entries(tables.get("components"), reader, "component", _component,
+                          (COMPONENT_COLUMNS[:3], COMPONENT_COLUMNS[3:]))
     if own and problems:
         raise InputError(problems)
     return Library(conductors, components)
+
+
+def _entries(table: Table | None, reader, what: str, build, columns) -> dict:
+    """One library table's entries by name, each row built by ``build(f, row, name)``
+    with the field reader ``f = reader(table)``; ``columns``: (required, optional)."""
+    entries: dict = {}
+    if table is None:
+        return entries
+    f = reader(table)
+    if not f.check_columns(*columns):
+        return entries
+    for row in table.rows:
+        name = f.text(row, "name")
+        if name in entries:
+            f.problem(row, "name", f"{what} '{name}' defined twice")
+        entry = build(f, row, name)
+        if name:
+            entries[name] = entry
+    return entries
+
+
+def _conductor(f: FieldReader, row, name: str) -> Conductor:
+    def number(column, scale=1.0, positive=True):
+        return f.number(row, column, positive=positive, nonnegative=True, scale=scale,
+                        plausible=CONDUCTOR_RANGES[column])
+
+    return Conductor(
+        name=name,
+        kind=f.text(row, "kind"),
+        material=f.text(row, "material", required=False),
+        area=number("area_mm2", 1e-6),
+        mass_per_length=number("mass_kg_per_m"),
+        youngs_modulus=number("E_GPa", 1e9),
+        thermal_expansion=number("alpha_1e-6_per_K", 1e-6, positive=False),
+        bending_stiffness=number("EI_Nm2", positive=False),
+        source=f.text(row, "source", required=False),
+    )
+
+
+def _component(f: FieldReader, row, name: str) -> Component:
+    stiff = tuple(
+        0.0 if not row.get(c) else f.number(row, c, nonnegative=True, allow_inf=True,
+                                            plausible=COMPONENT_RANGES[c])
+        for c in ("kx_N_per_m", "ky_N_per_m", "kz_N_per_m"))
+    return Component(name, f.text(row, "kind", choices=COMPONENT_KINDS),
+                     f.number(row, "mass_kg", nonnegative=True,
+                              plausible=COMPONENT_RANGES["mass_kg"]),
+                     stiff, f.text(row, "source", required=False))
 
 
 @lru_cache(maxsize=1)
@@ -144,9 +184,9 @@ def builtin_library() -> Library:
     return parse_library(parse_tables(text, "catenary_io/data/library.csv"), "library.csv")
 
 
-def load_library(path: str | Path) -> Library:
+def load_library(path: str | Path, allow: frozenset[str] = frozenset()) -> Library:
     """The built-in library extended (or overridden) by a user file."""
-    user = parse_library(read_tables(path), str(path))
+    user = parse_library(read_tables(path), str(path), allow=allow)
     return builtin_library().merged(user)
 
 

@@ -27,11 +27,26 @@ complete example. Tables:
     one labelled ``bottom`` (contact wire). ``stiffness`` replaces EA/L when given.
 ``[conductors]``, ``[components]``
     Optional inline library entries, as in ``catenary_io/data/library.csv``.
+
+Checks
+------
+Every number must be plain decimal text, finite, of the right sign, and within a
+plausible range (``RANGES`` here, ``CONDUCTOR_RANGES``/``COMPONENT_RANGES`` in
+:mod:`catenary_io.library`; bounds in SI, after unit conversion), e.g. a tension of at
+most 100 kN, a point mass of at most 1000 kg, gravity 9.7-9.9 m/s^2. An expert who means
+a value outside lists the quantity in ``[line]``::
+
+    allow_out_of_range,tension gravity        <- names as in the error message, or 'all'
+
+Coordinates are held to |x|, |y|, |z| <= 1e7 m without an override (a bigger number is a
+unit or typing mistake). The size of the mesh is budgeted by :mod:`catenary_io.mesh`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,18 +56,21 @@ from catenary_io import atomic
 from catenary_io.errors import InputError, Problem
 from catenary_io.library import (
     COMPONENT_COLUMNS,
+    COMPONENT_RANGES,
     CONDUCTOR_COLUMNS,
+    CONDUCTOR_RANGES,
     Library,
     builtin_library,
     load_library,
     parse_library,
 )
-from catenary_io.tables import FieldReader, Table, dump_tables, read_tables
+from catenary_io.tables import FieldReader, Plausible, Row, Table, dump_tables, read_tables
 from catenary_io.units import FORCE, LENGTH, MASS
 
 FORMAT = "catenary-survey-1"
 LINE_KEYS = ("format", "name", "description", "source", "length_unit", "force_unit",
-             "mass_unit", "gravity", "element_length", "library", "damping_ratio", "notes")
+             "mass_unit", "gravity", "element_length", "library", "damping_ratio", "notes",
+             "allow_out_of_range")
 SURVEY_WIRE_ROLES = ("contact_wire", "messenger_wire", "stitch_wire")
 WIRE_COLUMNS = (["wire", "section", "role", "conductor", "tension"], ["element_length"])
 POINT_COLUMNS = (["wire", "x", "z"], ["y", "role", "joint", "component", "mass"])
@@ -61,6 +79,22 @@ DROPPER_COLUMNS = (["dropper", "top", "bottom", "conductor"],
                     "bottom_mass"])
 KNOWN_TABLES = ("line", "wires", "points", "droppers", "conductors", "components")
 DEFAULT_ELEMENT_LENGTH = 0.5  # m
+
+_POINT_MASS = Plausible(0.0, 1000.0, "kg", "line fittings weigh up to a few hundred kg")
+_ELEMENT_LENGTH = Plausible(1e-3, 1e3, "m", "a mesh size between 1 mm and 1 km")
+# plausible ranges in SI by quantity (the [line] key or the column name)
+RANGES = {
+    "tension": Plausible(0.0, 1e5, "N", "above any contact or messenger wire's breaking load; "
+                         "lines run at 1-40 kN"),
+    "element_length": _ELEMENT_LENGTH,
+    "mass": _POINT_MASS, "top_mass": _POINT_MASS, "bottom_mass": _POINT_MASS,
+    "stiffness": Plausible(0.0, 1e9, "N/m", "a 10 cm long 100 mm2 steel rod is 2e8 N/m"),
+    "gravity": Plausible(9.7, 9.9, "m/s^2", "gravity on the Earth's surface is 9.76-9.84"),
+    "damping_ratio": Plausible(0.0, 0.2, "", "a line's structural damping is 0.1-5 %"),
+}
+COORDINATE = Plausible(-1e7, 1e7, "m", "no line spans 10 000 km: a unit or typing mistake",
+                       expert=False)
+OVERRIDABLE = ("all", *RANGES, *CONDUCTOR_RANGES, *COMPONENT_RANGES)
 
 
 @dataclass(frozen=True)
@@ -138,128 +172,165 @@ def read_survey(path: str | Path) -> Survey:
     if problems:
         raise InputError(problems)
 
-    header = _read_line_table(tables.get("line"), src, problems)
-    lu = LENGTH.get(header.get("length_unit", "m"), math.nan)
-    fu = FORCE.get(header.get("force_unit", "N"), math.nan)
-    mu = MASS.get(header.get("mass_unit", "kg"), math.nan)
-    library = builtin_library()
-    if header.get("library"):
-        lib_path = (path.parent / header["library"]).resolve()
-        try:
-            library = load_library(lib_path)
-        except InputError as exc:
-            problems.extend(exc.problems)
-    inline = parse_library(tables, src, problems)
+    head = _read_line_table(tables.get("line"), src, problems)
+    lu = LENGTH.get(head.text.get("length_unit", "m"), math.nan)
+    fu = FORCE.get(head.text.get("force_unit", "N"), math.nan)
+    mu = MASS.get(head.text.get("mass_unit", "kg"), math.nan)
+    library = _user_library(path, head, problems)
+    inline = parse_library(tables, src, problems, head.allow)
     library = library.merged(inline)
 
-    wires = _read_wires(tables["wires"], src, problems, lu, fu)
-    points = _read_points(tables["points"], src, problems, lu, mu)
-    droppers = _read_droppers(tables.get("droppers"), src, problems, lu, fu, mu)
+    def reader(name: str) -> FieldReader | None:
+        return FieldReader(src, tables[name], problems, head.allow) if name in tables else None
+
+    wires = _read_wires(reader("wires"), lu, fu)
+    points = _read_points(reader("points"), lu, mu)
+    droppers = _read_droppers(reader("droppers"), lu, fu, mu)
     if problems:
         raise InputError(problems)
-    meta = {k: header[k] for k in ("description", "source", "notes") if header.get(k)}
-    if header.get("damping_ratio"):
-        meta["damping_ratio"] = float(header["damping_ratio"])
+    meta = {k: head.text[k] for k in ("description", "source", "notes") if head.text.get(k)}
+    if "damping_ratio" in head.numbers:
+        meta["damping_ratio"] = head.numbers["damping_ratio"]
+    if head.allow:
+        meta["allow_out_of_range"] = " ".join(sorted(head.allow))
     meta["survey_file"] = src
     return Survey(
-        name=header.get("name") or path.stem,
+        name=head.text.get("name") or path.stem,
         wires=wires, points=points, droppers=droppers, library=library, inline=inline,
-        element_length=float(header.get("element_length_si", DEFAULT_ELEMENT_LENGTH)),
-        gravity=float(header.get("gravity", 9.80665)), meta=meta, source=src,
+        element_length=head.numbers.get("element_length", DEFAULT_ELEMENT_LENGTH),
+        gravity=head.numbers.get("gravity", 9.80665), meta=meta, source=src,
     )
 
 
-def _read_line_table(table: Table | None, src: str, problems: list[Problem]) -> dict:
-    header: dict[str, str] = {}
+@dataclass
+class _LineTable:
+    """The [line] table read: texts and SI numbers by key, each key's row, the overrides."""
+
+    text: dict[str, str] = field(default_factory=dict)
+    numbers: dict[str, float] = field(default_factory=dict)
+    rows: dict[str, Row] = field(default_factory=dict)
+    allow: frozenset[str] = frozenset()
+
+
+def _read_line_table(table: Table | None, src: str, problems: list[Problem]) -> _LineTable:
+    head = _LineTable()
     if table is None:
-        return header
+        return head
     f = FieldReader(src, table, problems)
     if not f.check_columns(["key", "value"], []):
-        return header
-    rows = {}
+        return head
     for row in table.rows:
         key = row.get("key")
         if key not in LINE_KEYS:
             f.problem(row, "key", f"unknown key '{key}' (known: {', '.join(LINE_KEYS)})")
             continue
-        if key in header:
+        if key in head.text:
             f.problem(row, "key", f"key '{key}' given twice")
-        header[key] = row.get("value")
-        rows[key] = row
-    if "format" in header and header["format"] != FORMAT:
-        f.problem(rows["format"], "value", f"format '{header['format']}' is not {FORMAT}")
+        head.text[key] = row.get("value")
+        head.rows[key] = row
+    if "format" in head.text and head.text["format"] != FORMAT:
+        f.problem(head.rows["format"], "value", f"format '{head.text['format']}' is not {FORMAT}")
     for key, table_ in (("length_unit", LENGTH), ("force_unit", FORCE), ("mass_unit", MASS)):
-        if key in header and header[key] not in table_:
-            f.problem(rows[key], "value",
-                      f"unknown {key.replace('_', ' ')} '{header[key]}' (expected one of "
+        if key in head.text and head.text[key] not in table_:
+            f.problem(head.rows[key], "value",
+                      f"unknown {key.replace('_', ' ')} '{head.text[key]}' (expected one of "
                       f"{', '.join(table_)})")
-    for key in ("gravity", "element_length", "damping_ratio"):
-        if key in header:
-            value = f.number(rows[key], "value", positive=key != "damping_ratio",
-                             nonnegative=True)
-            header[key] = "" if math.isnan(value) else repr(value)
-            if math.isnan(value):
-                header.pop(key)
-    if "element_length" in header:
-        scale = LENGTH.get(header.get("length_unit", "m"), 1.0)
-        header["element_length_si"] = repr(float(header["element_length"]) * scale)
-    return header
+    head.allow = f.allow = _allowed(f, head)
+    lu = LENGTH.get(head.text.get("length_unit", "m"), math.nan)
+    for key, scale in (("gravity", 1.0), ("element_length", lu), ("damping_ratio", 1.0)):
+        if key in head.text:
+            value = f.number(head.rows[key], "value", positive=key != "damping_ratio",
+                             nonnegative=True, scale=scale, plausible=RANGES[key], quantity=key)
+            if not math.isnan(value):
+                head.numbers[key] = value
+    return head
 
 
-def _read_wires(table, src, problems, lu, fu) -> list[WireRow]:
-    f = FieldReader(src, table, problems)
+def _allowed(f: FieldReader, head: _LineTable) -> frozenset[str]:
+    """The quantities named in ``allow_out_of_range`` (unknown names are problems)."""
+    names = frozenset(n for n in re.split(r"[\s,;]+", head.text.get("allow_out_of_range", ""))
+                      if n)
+    for name in sorted(names - set(OVERRIDABLE)):
+        f.problem(head.rows["allow_out_of_range"], "value",
+                  f"unknown quantity '{name}' in allow_out_of_range (known: "
+                  f"{', '.join(OVERRIDABLE)})")
+    return names & frozenset(OVERRIDABLE)
+
+
+def _user_library(path: Path, head: _LineTable, problems: list[Problem]) -> Library:
+    """The built-in library, extended by the file ``[line] library`` names. Problems of a
+    file that cannot be read are placed at that line; those inside it name the survey."""
+    if not head.text.get("library"):
+        return builtin_library()
+    row = head.rows["library"]
+    lib_path = (path.parent / head.text["library"]).resolve()
+    try:
+        return load_library(lib_path, head.allow)
+    except InputError as exc:
+        problems.extend(
+            Problem(f"library file '{lib_path}': {p.message}", str(path), row.line,
+                    "[line] value") if p.line is None
+            else dataclasses.replace(p, entity=f"library named at {path}:{row.line}")
+            for p in exc.problems)
+    return builtin_library()
+
+
+def _read_wires(f: FieldReader, lu: float, fu: float) -> list[WireRow]:
     if not f.check_columns(*WIRE_COLUMNS):
         return []
     out = []
-    for row in table.rows:
+    for row in f.table.rows:
         out.append(WireRow(
             name=f.text(row, "wire"), section=f.text(row, "section"),
             role=f.text(row, "role", choices=SURVEY_WIRE_ROLES),
             conductor=f.text(row, "conductor"),
-            tension=f.number(row, "tension", nonnegative=True, scale=fu),
+            tension=f.number(row, "tension", nonnegative=True, scale=fu,
+                             plausible=RANGES["tension"]),
             element_length=f.number(row, "element_length", required=False, positive=True,
-                                    scale=lu),
+                                    scale=lu, plausible=RANGES["element_length"]),
             line=row.line))
     return out
 
 
-def _read_points(table, src, problems, lu, mu) -> list[PointRow]:
+def _read_points(f: FieldReader, lu: float, mu: float) -> list[PointRow]:
     from catenary_io.model import POINT_ROLES
 
-    f = FieldReader(src, table, problems)
     if not f.check_columns(*POINT_COLUMNS):
         return []
     out = []
-    for row in table.rows:
-        y = f.number(row, "y", required=False, scale=lu)
+    for row in f.table.rows:
+        x, y, z = (f.number(row, c, required=c != "y", scale=lu, plausible=COORDINATE)
+                   for c in "xyz")
         out.append(PointRow(
             wire=f.text(row, "wire"),
-            x=f.number(row, "x", scale=lu), y=0.0 if math.isnan(y) and not row.get("y") else y,
-            z=f.number(row, "z", scale=lu),
+            x=x, y=0.0 if math.isnan(y) and not row.get("y") else y, z=z,
             role=f.text(row, "role", required=False, choices=POINT_ROLES) or "point",
             joint=f.text(row, "joint", required=False),
             component=f.text(row, "component", required=False),
-            mass=f.number(row, "mass", required=False, nonnegative=True, scale=mu),
+            mass=f.number(row, "mass", required=False, nonnegative=True, scale=mu,
+                          plausible=RANGES["mass"]),
             line=row.line))
     return out
 
 
-def _read_droppers(table, src, problems, lu, fu, mu) -> list[DropperRow]:
-    if table is None:
+def _read_droppers(f: FieldReader | None, lu: float, fu: float, mu: float) -> list[DropperRow]:
+    if f is None or not f.check_columns(*DROPPER_COLUMNS):
         return []
-    f = FieldReader(src, table, problems)
-    if not f.check_columns(*DROPPER_COLUMNS):
-        return []
+
+    def mass(row, column):
+        return f.number(row, column, required=False, nonnegative=True, scale=mu,
+                        plausible=RANGES[column])
+
     out = []
-    for row in table.rows:
+    for row in f.table.rows:
         out.append(DropperRow(
             name=f.text(row, "dropper"), top=f.text(row, "top"), bottom=f.text(row, "bottom"),
             conductor=f.text(row, "conductor"), section=f.text(row, "section", required=False),
-            stiffness=f.number(row, "stiffness", required=False, positive=True, scale=fu / lu),
+            stiffness=f.number(row, "stiffness", required=False, positive=True, scale=fu / lu,
+                               plausible=RANGES["stiffness"]),
             top_clamp=f.text(row, "top_clamp", required=False),
             bottom_clamp=f.text(row, "bottom_clamp", required=False),
-            top_mass=f.number(row, "top_mass", required=False, nonnegative=True, scale=mu),
-            bottom_mass=f.number(row, "bottom_mass", required=False, nonnegative=True, scale=mu),
+            top_mass=mass(row, "top_mass"), bottom_mass=mass(row, "bottom_mass"),
             line=row.line))
     return out
 
@@ -275,6 +346,8 @@ def survey_text(survey: Survey) -> str:
                   ["gravity", survey.gravity], ["element_length", survey.element_length]]
     if "damping_ratio" in survey.meta:
         line_rows.append(["damping_ratio", float(survey.meta["damping_ratio"])])
+    if survey.meta.get("allow_out_of_range"):
+        line_rows.append(["allow_out_of_range", survey.meta["allow_out_of_range"]])
     tables = [("line", ["key", "value"], line_rows)]
     if survey.inline.conductors:
         tables.append(("conductors", CONDUCTOR_COLUMNS,

@@ -103,19 +103,26 @@ def test_base_file_is_valid(tmp_path):
     assert len(model.wires) == 4
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
-def test_malformed_survey_names_file_line_field(tmp_path, case):
-    replacements, line, field, message = CASES[case]
+def assert_refused_at(tmp_path, text: str, line: int, field: str | None, parts: list[str]):
+    """Reading ``text`` (as bad.csv) fails first at ``line`` and ``field`` (None: any),
+    with every one of ``parts`` in the message; returns that first problem."""
     path = tmp_path / "bad.csv"
-    path.write_text(mutate(replacements))
+    path.write_text(text)
     with pytest.raises(InputError) as err:
         load(path)
     first = err.value.problems[0]
-    assert first.file == str(path)
-    assert first.line == line, str(err.value)
+    assert (first.file, first.line) == (str(path), line), str(err.value)
     if field:
         assert first.field == field, str(err.value)
-    assert message in first.message, str(err.value)
+    for part in parts:
+        assert part in first.message, str(err.value)
+    return first
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_malformed_survey_names_file_line_field(tmp_path, case):
+    replacements, line, field, message = CASES[case]
+    assert_refused_at(tmp_path, mutate(replacements), line, field, [message])
 
 
 def test_empty_and_binary_files(tmp_path):
