@@ -12,16 +12,33 @@ Boundary conditions follow the point roles:
   pointing away from the wire (a balance weight on a pulley);
 * ``support`` / ``steady_arm``: the component's stiffness per direction; ``inf``
   becomes a constraint, a finite value a grounded spring, 0 nothing.
+
+Size budget
+-----------
+The node count is worked out from the survey before anything is allocated, and a mesh
+over the budget is refused with its size, the budget and the wire and segment that need
+the most nodes (a coordinate typed in mm in a file in m makes a wire 1000 times longer).
+The budget is ``DEFAULT_MAX_NODES`` (1 000 000 nodes; the 2.2 km example line has about
+13 000, the presets about 3 000). One mechanism raises it everywhere, the CLI included:
+the environment variable ``CATENARY_MAX_NODES`` (``CATENARY_MAX_NODES=5000000 catenary
+...``); code may pass ``build_model(survey, max_nodes=...)``, which wins over it.
+
+Every problem names the survey file and line. The model's own checks
+(:func:`catenary_io.model.check_model`) run last; should one of them still fail, its
+problem is placed at the survey line of the node, element or wire it names.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import os
+import re
 from collections import defaultdict
 
 import numpy as np
 
-from catenary_io.errors import InputError, Problem
+from catenary_io.errors import InputError, ModelError, Problem
 from catenary_io.library import Library, builtin_library
 from catenary_io.model import (
     Constraints,
@@ -39,6 +56,8 @@ from catenary_io.survey import DropperRow, PointRow, Survey, WireRow
 
 JOINT_TOLERANCE = 0.005  # m: points of one joint must agree to this
 DUPLICATE_TOLERANCE = 0.001  # m: consecutive points closer than this are duplicates
+DEFAULT_MAX_NODES = 1_000_000  # the size budget (module docstring)
+MAX_NODES_VARIABLE = "CATENARY_MAX_NODES"
 
 DEFAULT_COMPONENT = {
     "steady_arm": "steady-arm-generic",
@@ -65,8 +84,13 @@ class _Collector:
         self.problems.append(Problem(message, self.source, line, field, entity))
 
 
-def build_model(survey: Survey) -> Model:
-    """Check a survey's cross-references and mesh it into a validated :class:`Model`."""
+def build_model(survey: Survey, *, max_nodes: int | None = None) -> Model:
+    """Check a survey's cross-references and mesh it into a validated :class:`Model`.
+
+    ``max_nodes``: the size budget (default: ``CATENARY_MAX_NODES`` or
+    ``DEFAULT_MAX_NODES``); a bigger mesh is refused before it is built.
+    """
+    budget = node_budget(max_nodes)
     c = _Collector(survey.source)
     lib = survey.library
     wires = _check_wires(survey, lib, c)
@@ -76,7 +100,68 @@ def build_model(survey: Survey) -> Model:
     _check_point_components(survey, lib, c)
     if c.problems:
         raise InputError(c.problems)
-    return _mesh(survey, wires, by_wire, lib)
+    divisions = {name: _divisions(by_wire[name], _element_length(survey, w))
+                 for name, w in wires.items()}
+    _check_size(survey, wires, by_wire, divisions, budget, c)
+    if c.problems:
+        raise InputError(c.problems)
+    return _mesh(survey, wires, by_wire, divisions, lib)
+
+
+def node_budget(max_nodes: int | None = None) -> int:
+    """The node budget: ``max_nodes``, else ``$CATENARY_MAX_NODES``, else the default."""
+    if max_nodes is None:
+        text = os.environ.get(MAX_NODES_VARIABLE, "").strip()
+        if not text:
+            return DEFAULT_MAX_NODES
+        if not text.isdigit() or int(text) < 1:
+            raise InputError(Problem(f"{MAX_NODES_VARIABLE}='{text}' is not a positive whole "
+                                     "number of nodes", entity="environment"))
+        return int(text)
+    if isinstance(max_nodes, bool) or not isinstance(max_nodes, int) or max_nodes < 1:
+        raise InputError(Problem(f"max_nodes={max_nodes!r} is not a positive whole number"))
+    return max_nodes
+
+
+def _element_length(survey: Survey, w: WireRow) -> float:
+    return w.element_length if w.element_length > 0 else survey.element_length
+
+
+def _xyz(points: list[PointRow]) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in points], dtype=float).reshape(-1, 3)
+
+
+def _divisions(points: list[PointRow], h: float) -> np.ndarray:
+    """Elements per segment between consecutive points ``(len(points) - 1,)``, as floats
+    (a huge or infinite count stays countable)."""
+    length = np.linalg.norm(np.diff(_xyz(points), axis=0), axis=1)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        n = np.ceil(length / h - 1e-9)
+    return np.where(np.isnan(n), np.inf, np.maximum(n, 1.0))
+
+
+def _check_size(survey: Survey, wires: dict[str, WireRow], by_wire, divisions,
+                budget: int, c: _Collector) -> None:
+    """Refuse, before allocating, a mesh with more nodes than ``budget``."""
+    interior = {name: float(np.sum(n - 1.0)) for name, n in divisions.items()}
+    joints = {p.joint for p in survey.points if p.joint and p.wire in wires}
+    at_points = sum(1 for p in survey.points if p.wire in wires and not p.joint) + len(joints)
+    total = sum(interior.values()) + at_points
+    if total <= budget:
+        return
+    name = max(interior, key=interior.get)
+    w, pts, n = wires[name], by_wire[name], divisions[name]
+    k = int(np.argmax(n))
+    a, b = pts[k], pts[k + 1]
+    step = np.diff(_xyz([a, b]), axis=0)[0]
+    between = f" between lines {a.line} and {b.line}" if a.line else ""
+    c.add(f"the mesh would have {_count(total)} nodes, over the budget of {budget} "
+          f"(wire '{name}' alone needs {_count(interior[name])} at "
+          f"{_element_length(survey, w):g} m elements, {_count(n[k])} of them{between}: "
+          f"{np.linalg.norm(step):.6g} m apart); check the coordinates and element_length, "
+          f"or raise the budget with the environment variable {MAX_NODES_VARIABLE} "
+          f"(or build_model(..., max_nodes=...))",
+          b.line, f"[points] {'xyz'[int(np.argmax(np.abs(step)))]}", f"wire {name}")
 
 
 def _check_wires(survey: Survey, lib: Library, c: _Collector) -> dict[str, WireRow]:
@@ -165,6 +250,9 @@ def _check_droppers(survey, wires, joints, lib, c: _Collector) -> None:
         if d.name in names:
             c.add(f"dropper '{d.name}' is defined twice (first at line {names[d.name]})",
                   d.line, "[droppers] dropper")
+        elif d.name in wires:
+            c.add(f"dropper '{d.name}' has the name of a wire (line {wires[d.name].line})",
+                  d.line, "[droppers] dropper")
         names[d.name] = d.line
         if d.conductor not in lib.conductors:
             c.add(f"unknown wire type '{d.conductor}' (not in the conductor library)", d.line,
@@ -190,9 +278,8 @@ def _check_droppers(survey, wires, joints, lib, c: _Collector) -> None:
                       f"[droppers] {col}")
                 continue
             ends[col] = onto[0]
-        if len(ends) == 2 and ends["top"].z <= ends["bottom"].z:
-            c.add(f"dropper '{d.name}': top (line {ends['top'].line}) is not above bottom "
-                  f"(line {ends['bottom'].line})", d.line, "[droppers] top")
+        if len(ends) == 2:
+            _check_dropper_ends(d, ends["top"], ends["bottom"], c)
     for label, pts in joints.items():
         for p in pts:
             if p.role == "dropper" and label not in used:
@@ -204,6 +291,15 @@ def _check_droppers(survey, wires, joints, lib, c: _Collector) -> None:
     for d in survey.droppers:
         if d.top and d.top == d.bottom:
             c.add("top and bottom are the same joint", d.line, "[droppers] bottom")
+
+
+def _check_dropper_ends(d: DropperRow, top: PointRow, bottom: PointRow, c: _Collector) -> None:
+    if top.z <= bottom.z:
+        c.add(f"dropper '{d.name}': top (line {top.line}) is not above bottom "
+              f"(line {bottom.line})", d.line, "[droppers] top")
+    elif math.dist((top.x, top.y, top.z), (bottom.x, bottom.y, bottom.z)) < DUPLICATE_TOLERANCE:
+        c.add(f"dropper '{d.name}' is shorter than {DUPLICATE_TOLERANCE * 1000:g} mm (top at "
+              f"line {top.line}, bottom at line {bottom.line})", d.line, "[droppers] top")
 
 
 def _check_point_components(survey: Survey, lib: Library, c: _Collector) -> None:
@@ -219,14 +315,19 @@ def _check_point_components(survey: Survey, lib: Library, c: _Collector) -> None
                   p.line, "[points] component")
 
 
-def _segment(a: np.ndarray, b: np.ndarray, h: float) -> np.ndarray:
-    """Interior points splitting a-b into equal parts no longer than h."""
-    n = max(1, math.ceil(np.linalg.norm(b - a) / h - 1e-9))
+def _count(n: float) -> str:
+    """A node or element count for a message: exact while it is a sensible integer."""
+    return f"{int(n)}" if n < 1e15 else f"{n:.3g}"
+
+
+def _segment(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    """Interior points splitting a-b into ``n`` equal parts (:func:`_divisions`)."""
     t = np.arange(1, n)[:, None] / n
     return a + t * (b - a)
 
 
-def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, lib: Library) -> Model:
+def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, divisions,
+          lib: Library) -> Model:
     xyz: list[np.ndarray] = []
     joint_node: dict[str, int] = {}
     el_nodes: list[np.ndarray] = []
@@ -243,16 +344,15 @@ def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, lib: Library) -> M
         return ids
 
     for index, (name, w) in enumerate(wires.items()):
-        h = w.element_length if w.element_length > 0 else survey.element_length
         model_wires.append(Wire(w.name, w.role, w.section, w.conductor, w.tension,
-                                element_length=h))
+                                element_length=_element_length(survey, w)))
         chain: list[int] = []
         pts = by_wire[name]
         for k, p in enumerate(pts):
             here = np.array([p.x, p.y, p.z])
             if k > 0:
                 prev = np.array([pts[k - 1].x, pts[k - 1].y, pts[k - 1].z])
-                chain.extend(new_nodes(_segment(prev, here, h)))
+                chain.extend(new_nodes(_segment(prev, here, int(divisions[name][k - 1]))))
             if p.joint and p.joint in joint_node:
                 node = joint_node[p.joint]
             else:
@@ -331,28 +431,66 @@ def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, lib: Library) -> M
     cnode = sorted(fixed)
     meta = dict(survey.meta)
     meta.setdefault("element_length", survey.element_length)
-    return Model(
-        name=survey.name,
-        nodes=Nodes(np.arange(1, n_nodes + 1), np.vstack(xyz)),
-        elements=Elements(np.arange(1, sum(len(e) for e in el_nodes) + 1),
-                          np.vstack(el_nodes), np.concatenate(el_wire)),
-        wires=tuple(model_wires),
-        conductors={n: lib.conductors[n] for n in sorted(used_conductors)},
-        constraints=Constraints(cnode, np.array([fixed[n] for n in cnode]).reshape(-1, 6)),
-        forces=Forces([f[0] for f in forces], np.array([f[1] for f in forces]).reshape(-1, 3),
-                      [f[2] for f in forces]),
-        masses=PointMasses([m[0] for m in masses], [m[1] for m in masses],
-                           [m[2] for m in masses], [m[3] for m in masses]),
-        springs=Springs([s[0] for s in springs],
-                        np.array([s[1] for s in springs], dtype=float).reshape(-1, 3),
-                        [s[2] for s in springs], [s[3] for s in springs]),
-        points=SurveyPoints(pt_node, pt_wire, np.array(pt_xyz).reshape(-1, 3),
-                            [p.role for p in pt_rows], [p.joint for p in pt_rows],
-                            [p.component for p in pt_rows], [p.mass for p in pt_rows]),
-        components={n: lib.components[n] for n in sorted(used_components)},
-        gravity=np.array([0.0, 0.0, -survey.gravity]),
-        meta=meta,
-    )
+    try:
+        return Model(
+            name=survey.name,
+            nodes=Nodes(np.arange(1, n_nodes + 1), np.vstack(xyz)),
+            elements=Elements(np.arange(1, sum(len(e) for e in el_nodes) + 1),
+                              np.vstack(el_nodes), np.concatenate(el_wire)),
+            wires=tuple(model_wires),
+            conductors={n: lib.conductors[n] for n in sorted(used_conductors)},
+            constraints=Constraints(cnode, np.array([fixed[n] for n in cnode]).reshape(-1, 6)),
+            forces=Forces([f[0] for f in forces], np.array([f[1] for f in forces]).reshape(-1, 3),
+                          [f[2] for f in forces]),
+            masses=PointMasses([m[0] for m in masses], [m[1] for m in masses],
+                               [m[2] for m in masses], [m[3] for m in masses]),
+            springs=Springs([s[0] for s in springs],
+                            np.array([s[1] for s in springs], dtype=float).reshape(-1, 3),
+                            [s[2] for s in springs], [s[3] for s in springs]),
+            points=SurveyPoints(pt_node, pt_wire, np.array(pt_xyz).reshape(-1, 3),
+                                [p.role for p in pt_rows], [p.joint for p in pt_rows],
+                                [p.component for p in pt_rows], [p.mass for p in pt_rows]),
+            components={n: lib.components[n] for n in sorted(used_components)},
+            gravity=np.array([0.0, 0.0, -survey.gravity]),
+            meta=meta,
+        )
+    except ModelError as exc:  # a check the survey checks missed
+        lines = _entity_lines(survey, wires, pt_node, pt_rows, np.vstack(el_nodes),
+                              np.concatenate(el_wire))
+        raise ModelError([dataclasses.replace(q, file=survey.source, line=lines(q.entity))
+                          for q in exc.problems]) from None
+
+
+_NODE = re.compile(r"node (\d+)")
+_ELEMENT = re.compile(r"element (\d+)")
+_WIRE = re.compile(r"wire ([^()]+)")
+
+
+def _entity_lines(survey: Survey, wires: dict[str, WireRow], pt_node: list[int],
+                  pt_rows: list[PointRow], el_nodes: np.ndarray, el_wire: np.ndarray):
+    """A function giving the survey line of a model check's entity ('node 5 (element 3
+    (wire CW))', 'element 3 (wire CW)', 'wire CW'): the point that made the node, else the
+    row of the wire the node or element belongs to; None for other entities."""
+    rows = [*wires.values(), *survey.droppers]
+    by_name = {r.name: r.line for r in rows}
+    point_line: dict[int, int | None] = {}
+    for node, p in zip(pt_node, pt_rows, strict=True):
+        point_line.setdefault(node, p.line)  # a joint's first point
+
+    def line(entity: str | None) -> int | None:
+        entity = entity or ""
+        if m := _NODE.match(entity):
+            node = int(m[1])
+            if node in point_line:
+                return point_line[node]
+            on = np.nonzero((el_nodes == node).any(axis=1))[0]
+            return rows[el_wire[on[0]]].line if len(on) else None
+        if (m := _ELEMENT.match(entity)) and 0 < int(m[1]) <= len(el_wire):
+            return rows[el_wire[int(m[1]) - 1]].line
+        m = _WIRE.match(entity)
+        return by_name.get(m[1].strip()) if m else None
+
+    return line
 
 
 def model_to_survey(model: Model) -> Survey:
