@@ -461,15 +461,20 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
     Kf, Mf = tangent_system(asm, static)
     phi = full.shapes[sel].reshape(len(sel), -1)[:, free].T  # (n_free, modes)
     Mphi = Mf @ phi
-    # chain modes on the free DOF, body by body (rows not in any body stay zero: fixed)
-    psi = expand(chain, model, q, free)
-    C = Mphi.T @ psi
     norm_full = np.einsum("ik,ik->k", phi, Mphi)
-    norm_chain = np.einsum("ik,ik->k", psi, Mf @ psi)
-    mac = C ** 2 / np.outer(norm_full, norm_chain)
+    del phi
+    # phi^T M psi body by body (each free DOF from one body): the chain's modes are never
+    # expanded over the whole line at once; they are mass-normalised on the assembled
+    # mass, which is the line's mass seen through the bodies' bases, so psi^T M psi = 1
+    maps, _, _ = chain.coordinate_map()
+    C = np.zeros((len(sel), q.shape[1]))
+    for take, r, b, idx in _owners(chain, model, free, maps):
+        C += Mphi[take].T @ (b.basis[r[take]] @ q[idx])
+    del Mphi
+    mac = C ** 2 / norm_full[:, None]
     i, j = linear_sum_assignment(-mac)
     err = np.abs(f_chain[j] / f_full[i] - 1)
-    captured = (C ** 2 / norm_chain[None, :]).sum(axis=1) / norm_full
+    captured = (C ** 2).sum(axis=1) / norm_full
     out = {"full_modes_below_fmax": int(len(f_full)), "chain_modes_below_fmax":
            int(len(f_chain)), "fmax_hz": f_max,
            "max_frequency_error": float(err.max()) if len(err) else 0.0,
