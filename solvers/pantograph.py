@@ -16,6 +16,13 @@ Transfer function: ``H(f) = F_c / z_b`` (complex amplitudes of the harmonic part
 force per unit bar displacement [N/m]; apparent mass ``H / (-omega^2)`` [kg]. With
 ``D = K - omega^2 M + i omega C``: rigid ``H = -(D_11 - D_1r D_rr^-1 D_r1)``; elastic
 ``H = k*(k* G_11 - 1)`` with ``G = (D + k* e_1 e_1^T)^-1``, ``k* = k_c + i omega c_c``.
+D is tridiagonal, so both are computed by the impedance recursion up the chain: with
+``z_i = k_i + i omega c_i``, ``S_N = -omega^2 m_N + z_N`` and
+``S_i = -omega^2 m_i + z_i S_(i+1) / (z_i + S_(i+1))`` (the stiffness seen looking down from
+mass i), rigid ``H = -S_1`` and elastic ``H = -gamma S_1``, ``gamma = k* / (S_1 + k*)``. The
+head-driven shape ``u_1 = 1``, ``u_(i+1) = u_i z_i / (z_i + S_(i+1))`` gives the exact
+derivatives ``dH/dp = -gamma^2 u^T (dD/dp) u`` used by the identification, a bounded
+least-squares fit with an evaluation and time budget (:func:`fit`).
 
 The bench (after the seed study): uplift ramped between 1 and 3 s, a sinusoidal bar
 motion faded in between 5 and 6 s, the transfer function estimated on 7-22 s by a
@@ -27,12 +34,13 @@ integration is Newmark's average acceleration, vectorised over all frequencies a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from catenary_io.errors import InputError
-from catenary_io.pantograph import Pantograph
+from catenary_io.errors import ConvergenceError, InputError, Problem, SolverError
+from catenary_io.pantograph import MAX_MASSES, RANGES, Pantograph, is_finite_number
 
 
 @dataclass(frozen=True)
@@ -46,8 +54,12 @@ class Contact:
     def __post_init__(self):
         if self.kind not in ("rigid", "bilateral", "unilateral"):
             raise InputError(f"contact kind '{self.kind}' is not rigid, bilateral or unilateral")
-        if self.kind != "rigid" and not self.stiffness > 0:
-            raise InputError("contact stiffness must be positive")
+        if self.kind != "rigid" and not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise InputError(f"contact stiffness {self.stiffness} N/m: must be finite and "
+                             "above 0")
+        if self.kind != "rigid" and not (math.isfinite(self.damping) and self.damping >= 0):
+            raise InputError(f"contact damping {self.damping} N s/m: must be finite and at "
+                             "least 0")
 
 
 @dataclass(frozen=True)
@@ -73,43 +85,58 @@ class TransferFunction:
         return np.degrees(np.angle(self.value))
 
 
+def _chain(values) -> np.ndarray:
+    """``(n, n)`` matrix of a chain: element i joins masses i and i+1, the last the roof."""
+    v = np.asarray(values, dtype=float)
+    diagonal = v.copy()
+    diagonal[1:] += v[:-1]
+    return np.diag(diagonal) - np.diag(v[:-1], 1) - np.diag(v[:-1], -1)
+
+
 def matrices(p: Pantograph) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass, damping and stiffness matrices ``(n, n)`` of the chain."""
-    n = p.n
+    return np.diag(np.asarray(p.masses, dtype=float)), _chain(p.damping), _chain(p.stiffness)
 
-    def chain(values):
-        A = np.zeros((n, n))
-        for i, v in enumerate(values):
-            A[i, i] += v
-            if i + 1 < n:
-                A[i + 1, i + 1] += v
-                A[i, i + 1] -= v
-                A[i + 1, i] -= v
-        return A
 
-    return np.diag(p.masses), chain(p.damping), chain(p.stiffness)
+def _chain_response(m, k, c, w, contact: Contact) -> tuple[np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """Transfer function ``H (n_f,)``, head-driven shape ``u (n_f, n)`` and contact factor
+    ``gamma (n_f,)`` of the chain with masses ``m``, stiffnesses ``k``, dampings ``c``
+    ``(n,)`` at circular frequencies ``w (n_f,)``, by the impedance recursion from the
+    roof up (module docstring)."""
+    n = len(m)
+    z = k[None, :] + 1j * w[:, None] * c[None, :]  # each element's dynamic stiffness
+    inertia = -(w[:, None] ** 2) * m[None, :]
+    S = inertia[:, -1] + z[:, -1]  # looking down from the lowest mass
+    u = np.ones((len(w), n), dtype=complex)
+    t = np.empty((len(w), n), dtype=complex)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(n - 2, -1, -1):
+            t[:, i] = z[:, i] / (z[:, i] + S)
+            S = inertia[:, i] + t[:, i] * S
+        u[:, 1:] = np.cumprod(t[:, :-1], axis=1)
+        if contact.kind == "rigid":
+            gamma = np.ones(len(w))
+        else:
+            kc = contact.stiffness + 1j * w * contact.damping
+            gamma = kc / (S + kc)
+        H = -gamma * S
+    if not (np.all(np.isfinite(H)) and np.all(np.isfinite(u))):
+        raise SolverError("the pantograph's dynamic stiffness is singular at one of the "
+                          "frequencies (an undamped resonance hit exactly): move the "
+                          "frequencies or add damping")
+    return H, u, gamma
 
 
 def frequency_response(p: Pantograph, frequency, contact: Contact | None = None,
                        label: str = "") -> TransferFunction:
-    """Analytic transfer function from the matrices (see the module docstring)."""
+    """Analytic transfer function from the matrices (see the module docstring),
+    vectorised over the frequencies [Hz]."""
     f = np.atleast_1d(np.asarray(frequency, dtype=float))
-    M, C, K = matrices(p)
     contact = contact or Contact("rigid")
-    H = np.empty(len(f), dtype=complex)
-    for k, fk in enumerate(f):
-        w = 2 * np.pi * fk
-        D = K - w**2 * M + 1j * w * C
-        if contact.kind == "rigid":
-            if p.n == 1:
-                H[k] = -D[0, 0]
-            else:
-                H[k] = -(D[0, 0] - D[0, 1:] @ np.linalg.solve(D[1:, 1:], D[1:, 0]))
-        else:
-            kc = contact.stiffness + 1j * w * contact.damping
-            D[0, 0] += kc
-            G00 = np.linalg.solve(D, np.eye(p.n)[:, 0])[0]
-            H[k] = kc * (kc * G00 - 1)
+    H = _chain_response(*(np.asarray(v, dtype=float) for v in (p.masses, p.stiffness,
+                                                               p.damping)),
+                        2 * np.pi * f, contact)[0]
     return TransferFunction(f, H, label or f"{p.name}, {contact.kind} contact")
 
 
@@ -302,87 +329,296 @@ def mean_force(run: BenchRun, window: tuple[float, float] = BenchSettings.window
 
 @dataclass(frozen=True)
 class FitResult:
-    """Identified pantograph, goodness of fit and which parameters the data determine."""
+    """Identified pantograph, goodness of fit, which parameters the data determine and
+    where the optimiser stopped."""
 
     pantograph: Pantograph
     relative_rms: float  # rms of |H_fit - H_meas| / |H_meas|
     max_relative: float
-    r_squared: float
+    r_squared: float  # NaN where the measured values are all equal
     sensitivity: dict  # parameter -> relative sensitivity of the fit to it
-    iterations: int
+    iterations: int  # the optimiser's function evaluations in the start kept
+    evaluations: int = 0  # model evaluations (responses, Jacobians), all starts together
+    stop: str = ""  # why the start kept stopped; and where the budget ran out, if it did
 
 
 PARAMS = ("masses", "stiffness", "damping")
+#: the fit's budget: model evaluations (a response or a Jacobian, all starts together),
+#: seconds, and measured points
+FIT_EVALUATIONS = 3000
+FIT_SECONDS = 60.0
+FIT_MAX_POINTS = 10_000
+#: where the fit searches (log scale: stiffness and damping from 1e-3, not 0)
+FIT_BOX = {"masses": (RANGES["masses"][0], RANGES["masses"][1]),
+           "stiffness": (1e-3, RANGES["stiffness"][1]),
+           "damping": (1e-3, RANGES["damping"][1])}
+
+
+class _Spent(Exception):
+    """The fit's evaluation or time budget ran out."""
+
+
+@dataclass
+class _Budget:
+    """Evaluations and seconds for the whole fit; each start gets at most ``share``
+    evaluations, so that one start crawling along a flat valley leaves the others theirs."""
+
+    evaluations: int
+    seconds: float
+    share: int
+    used: int = 0
+    used_here: int = 0
+    started: float = field(default_factory=time.perf_counter)
+
+    def spend(self) -> None:
+        if self.used_here >= self.share or self.spent():
+            raise _Spent
+        self.used += 1
+        self.used_here += 1
+
+    def spent(self) -> bool:
+        return self.used >= self.evaluations or self.elapsed() > self.seconds
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
+
+
+@dataclass(frozen=True)
+class _Start:
+    """One least-squares run: log-parameters, rms relative error, how it ended."""
+
+    logx: np.ndarray
+    rms: float
+    iterations: int
+    message: str
+    jac: np.ndarray | None = None
 
 
 def fit(frequency, measured, n_masses: int, *, initial: Pantograph | None = None,
         contact: Contact | None = None, bounds: tuple[float, float] = (1e-3, 1e3),
-        static_force: float = 0.0, name: str = "identified") -> FitResult:
+        static_force: float = 0.0, name: str = "identified", source: str = "",
+        max_evaluations: int = FIT_EVALUATIONS, time_limit_s: float = FIT_SECONDS,
+        max_points: int = FIT_MAX_POINTS) -> FitResult:
     """Fit masses, stiffnesses and dampings of an ``n_masses`` chain to a measured
-    transfer function (complex ``measured`` at ``frequency`` [Hz]).
+    transfer function (complex ``measured`` [N/m] at ``frequency`` [Hz], ``(n,)`` each;
+    ``source`` names where they came from, in errors and in the result).
 
-    Parameters are fitted on a log scale within ``bounds`` times their initial values;
-    the residual is the complex error relative to the measured magnitude. Parameters the
-    band cannot determine (e.g. a roof stiffness whose resonance lies far below the
-    lowest frequency) show a small sensitivity.
+    Parameters are fitted on a log scale within ``bounds`` times their initial values
+    and within :data:`FIT_BOX`; the residual is the complex error relative to the
+    measured magnitude, with its exact Jacobian. Without ``initial`` the fit starts from
+    a few neutral guesses and keeps the best. It stops within ``max_evaluations`` model
+    evaluations and ``time_limit_s`` seconds: where no start converged by then it raises
+    :class:`ConvergenceError` saying where it stopped (start, iterations, error).
+    Parameters the band cannot determine (e.g. a roof stiffness whose resonance lies far
+    below the lowest frequency) show a small sensitivity.
     """
+    where = source or "the measured transfer function"
+    f, h = _fit_data(frequency, measured, n_masses, max_points, where)
+    _check_fit_options(initial, n_masses, bounds, static_force, max_evaluations, time_limit_s,
+                       where)
+    contact = contact or Contact("rigid")
+    guesses = [initial] if initial is not None else _initial_guesses(f, h, n_masses)
+    budget = _Budget(max_evaluations, float(time_limit_s),
+                     max(max_evaluations // len(guesses), 1))
+    done, stopped = [], []  # (start, guess); (start number, start)
+    for k, guess in enumerate(guesses, start=1):
+        budget.used_here = 0
+        try:
+            done.append((_fit_from(f, h, guess, contact, bounds, budget, where), guess))
+        except _Spent as exc:
+            stopped.append((k, exc.args[0]))
+            if budget.spent():
+                break
+    if not done:
+        _raise_spent(stopped, len(guesses), budget, where, guesses)
+    best, guess = min(done, key=lambda d: d[0].rms)
+    stop = best.message.rstrip(".")
+    if stopped:
+        stop += (f"; {len(stopped)} of {len(guesses)} starts stopped unconverged at their "
+                 f"budget (starts {', '.join(str(k) for k, _ in stopped)}; {budget.used} "
+                 f"evaluations, {budget.elapsed():.1f} s in all)")
+    return _result(f, h, best, guess, contact, static_force, name, where, budget.used, stop)
+
+
+def _fit_data(frequency, measured, n_masses, max_points, where) -> tuple[np.ndarray, np.ndarray]:
+    """The measured data as float and complex ``(n,)`` arrays, refused unless fit for it."""
+    try:
+        f = np.asarray(frequency, dtype=float)
+        h = np.asarray(measured, dtype=complex)
+    except (TypeError, ValueError):
+        raise InputError(Problem("frequency and measured values must be numbers", where)) \
+            from None
+    if not (isinstance(n_masses, int) and not isinstance(n_masses, bool)
+            and 1 <= n_masses <= MAX_MASSES):
+        raise InputError(Problem(f"the number of masses is {n_masses!r}: an integer 1.."
+                                 f"{MAX_MASSES}", where, field="n_masses"))
+    need = max(3, math.ceil(1.5 * n_masses) + 1)
+    problems = []
+    if f.ndim != 1 or h.shape != f.shape:
+        problems.append(f"frequencies {f.shape} and values {h.shape}: need two 1-D arrays of "
+                        "one length")
+    elif len(f) < need or len(f) > max_points:
+        problems.append(f"{len(f)} frequencies: fitting {n_masses} masses ({3 * n_masses} "
+                        f"parameters, two equations per frequency) needs at least {need}"
+                        if len(f) < need else f"{len(f)} frequencies: over the fit's budget "
+                        f"of {max_points} (resample, or raise max_points)")
+    elif not (np.all(np.isfinite(f)) and np.all(f > 0) and len(np.unique(f)) == len(f)):
+        problems.append("frequencies must be finite, above 0 Hz and each given once")
+    elif not (np.all(np.isfinite(h)) and np.all(np.abs(h) > 0)):
+        problems.append("measured values must be finite and not zero (the error is relative "
+                        "to |H|)")
+    if problems:
+        raise InputError([Problem(m, where) for m in problems])
+    return f, h
+
+
+def _check_fit_options(initial, n_masses, bounds, static_force, max_evaluations,
+                       time_limit_s, where) -> None:
+    problems = []
+    low, high = RANGES["static_force"]
+    if not (is_finite_number(static_force) and low <= static_force <= high):
+        problems.append(("static_force", f"is {static_force!r}: must lie within "
+                                         f"{low:g}-{high:g} N"))
+    try:
+        lo, hi = (float(b) for b in bounds)
+        good = math.isfinite(lo) and math.isfinite(hi) and 0 < lo < 1 < hi
+    except (TypeError, ValueError):
+        good = False
+    if not good:
+        problems.append(("bounds", f"are {bounds!r}: two factors, 0 < low < 1 < high"))
+    if not (isinstance(max_evaluations, int) and max_evaluations >= 1):
+        problems.append(("max_evaluations", f"is {max_evaluations!r}: an integer, at least 1"))
+    if not (is_finite_number(time_limit_s) and time_limit_s > 0):
+        problems.append(("time_limit_s", f"is {time_limit_s!r}: seconds, above 0"))
+    if initial is not None and initial.n != n_masses:
+        problems.append(("initial", f"the initial pantograph has {initial.n} masses, not "
+                                    f"{n_masses}"))
+    if problems:
+        raise InputError([Problem(m, where, field=k) for k, m in problems])
+
+
+def _search_box(guess: Pantograph, bounds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Log of the start, lower and upper bounds ``(3n,)``: ``bounds`` times the start,
+    within :data:`FIT_BOX`."""
+    n = guess.n
+    low = np.repeat([FIT_BOX[k][0] for k in PARAMS], n)
+    high = np.repeat([FIT_BOX[k][1] for k in PARAMS], n)
+    x0 = np.clip(np.concatenate([getattr(guess, k) for k in PARAMS]), low, high)
+    lo = np.maximum(x0 * bounds[0], low)
+    hi = np.minimum(x0 * bounds[1], high)
+    return np.log(x0), np.log(lo), np.log(hi)
+
+
+def _split(x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Masses, stiffnesses and dampings of the parameters ``x = (m, k, c)``."""
+    return np.split(np.asarray(x, dtype=float), 3)
+
+
+def _response_jacobian(x, w, contact: Contact) -> tuple[np.ndarray, np.ndarray]:
+    """``H (n_f,)`` and ``dH/dx (n_f, 3n)`` for ``x = (m, k, c)``: with the head-driven
+    shape ``u`` (``u_1 = 1``) and ``q_i = u_i - u_(i+1)`` across element i (``u_(n+1) = 0``),
+    ``dH = -gamma^2 u^T dD u``: ``dH/dm_i = gamma^2 w^2 u_i^2``, ``dH/dk_i = -gamma^2 q_i^2``,
+    ``dH/dc_i = -i w gamma^2 q_i^2``."""
+    H, u, gamma = _chain_response(*_split(x), w, contact)
+    q = u - np.concatenate([u[:, 1:], np.zeros((len(w), 1))], axis=1)
+    w = w[:, None]
+    g2 = (gamma**2)[:, None]
+    return H, g2 * np.hstack([w**2 * u**2, -(q**2), -1j * w * q**2])
+
+
+def _fit_from(f, h, guess, contact, bounds, budget: _Budget, where) -> _Start:
+    """One least-squares run from ``guess`` (raises :class:`_Spent` with the best point
+    seen when the budget runs out)."""
     from scipy.optimize import least_squares
 
-    f = np.asarray(frequency, dtype=float)
-    h = np.asarray(measured, dtype=complex)
-    contact = contact or Contact("rigid")
-    if initial is None:
-        # least squares on a rational transfer function has local minima: start from a
-        # few neutral guesses and keep the best
-        best = None
-        for guess in _initial_guesses(f, h, n_masses):
-            r = fit(f, h, n_masses, initial=guess, contact=contact, bounds=bounds,
-                    static_force=static_force, name=name)
-            if best is None or r.relative_rms < best.relative_rms:
-                best = r
-        return best
-    if initial.n != n_masses:
-        raise InputError(f"the initial pantograph has {initial.n} masses, not {n_masses}")
-    x0 = np.concatenate([initial.masses, initial.stiffness, initial.damping])
-    floor = np.concatenate([np.full(n_masses, 0.05), np.full(n_masses, 1e-3),
-                            np.full(n_masses, 1e-3)])
-    x0 = np.maximum(x0, floor)
-    lo, hi = np.log(x0 * bounds[0]), np.log(x0 * bounds[1])
+    w = 2 * np.pi * f
     scale = np.abs(h)
-
-    def model(logx):
-        x = np.exp(logx)
-        p = initial.with_changes(masses=tuple(x[:n_masses]),
-                                 stiffness=tuple(x[n_masses:2 * n_masses]),
-                                 damping=tuple(x[2 * n_masses:]))
-        return p, frequency_response(p, f, contact).value
+    x0, lo, hi = _search_box(guess, bounds)
+    best = [math.inf, x0]
 
     def residual(logx):
-        _, hm = model(logx)
-        r = (hm - h) / scale
-        return np.concatenate([r.real, r.imag])
+        budget.spend()
+        x = np.exp(logx)
+        r = (_chain_response(*_split(x), w, contact)[0] - h) / scale
+        out = np.concatenate([r.real, r.imag])
+        cost = float(out @ out)
+        if cost < best[0]:
+            best[:] = cost, logx.copy()
+        return out
 
-    res = least_squares(residual, np.log(x0), bounds=(lo, hi), x_scale=1.0, max_nfev=4000,
-                        xtol=1e-14, ftol=1e-14, gtol=1e-14)
-    p, hm = model(res.x)
-    rel = np.abs(hm - h) / scale
-    r2 = 1 - np.sum(np.abs(hm - h) ** 2) / np.sum(np.abs(h - h.mean()) ** 2)
-    J = res.jac
-    sens = np.sqrt(np.sum(J**2, axis=0)) / math.sqrt(len(res.fun))
-    names = [f"{k}[{i + 1}]" for k in PARAMS for i in range(n_masses)]
-    p = p.with_changes(name=name, static_force=static_force,
-                       source=f"identified from a transfer function over {f.min():g}-"
-                              f"{f.max():g} Hz ({len(f)} points) by catenary-toolkit")
+    def jacobian(logx):
+        budget.spend()
+        x = np.exp(logx)
+        J = _response_jacobian(x, w, contact)[1] * x[None, :] / scale[:, None]
+        return np.vstack([J.real, J.imag])
+
+    try:
+        if not np.all(np.isfinite(residual(x0))):
+            raise SolverError(f"{where}: the fit's start gives a non-finite transfer function")
+        res = least_squares(residual, x0, jac=jacobian, bounds=(lo, hi), x_scale=1.0,
+                            max_nfev=budget.share, xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    except _Spent:
+        raise _Spent(_Start(best[1], math.sqrt(best[0] / len(f)), budget.used_here,
+                            "stopped")) from None
+    except SolverError as exc:
+        raise SolverError(f"{where}: {exc}") from None
+    if res.status <= 0:  # the optimiser's own limit: no better than running out of budget
+        raise _Spent(_Start(res.x, math.sqrt(2 * res.cost / len(f)), int(res.nfev),
+                            res.message))
+    return _Start(res.x, math.sqrt(2 * res.cost / len(f)), int(res.nfev), res.message,
+                  res.jac)
+
+
+def _raise_spent(stopped, n_starts, budget: _Budget, where, guesses):
+    """No start converged: say where each stopped and keep the best point as partial."""
+    k, start = min(stopped, key=lambda s: s[1].rms)
+    partial = None
+    rms = "not evaluated"
+    if math.isfinite(start.rms):
+        partial = _pantograph(guesses[k - 1], np.exp(start.logx), "partial fit")
+        rms = f"{start.rms * 100:.3g} % (start {k})"
+    raise ConvergenceError(
+        f"{where}: no start of the fit converged within its budget ({budget.used} of "
+        f"{budget.evaluations} evaluations, at most {budget.share} a start; "
+        f"{budget.elapsed():.1f} s of {budget.seconds:g} s): {len(stopped)} of {n_starts} "
+        f"starts stopped, best rms relative error {rms}. Raise max_evaluations or "
+        "time_limit_s, or start from a known pantograph",
+        history=[(j, s.iterations, s.rms) for j, s in stopped], partial=partial)
+
+
+def _pantograph(guess: Pantograph, x, name: str) -> Pantograph:
+    n = guess.n
+    return guess.with_changes(name=name, masses=tuple(x[:n].tolist()),
+                              stiffness=tuple(x[n:2 * n].tolist()),
+                              damping=tuple(x[2 * n:].tolist()))
+
+
+def _result(f, h, best: _Start, guess, contact, static_force, name, where, evaluations,
+            stop) -> FitResult:
+    n = guess.n
+    x = np.exp(best.logx)
+    hm = _chain_response(*_split(x), 2 * np.pi * f, contact)[0]
+    rel = np.abs(hm - h) / np.abs(h)
+    spread = np.sum(np.abs(h - h.mean()) ** 2)
+    r2 = 1 - np.sum(np.abs(hm - h) ** 2) / spread if spread > 0 else math.nan
+    sens = np.sqrt(np.sum(best.jac**2, axis=0)) / math.sqrt(best.jac.shape[0])
+    names = [f"{k}[{i + 1}]" for k in PARAMS for i in range(n)]
+    p = _pantograph(guess, x, name).with_changes(
+        static_force=float(static_force),
+        source=f"identified from {where} over {f.min():g}-{f.max():g} Hz ({len(f)} points) "
+               "by catenary-toolkit")
     return FitResult(p, float(np.sqrt(np.mean(rel**2))), float(rel.max()), float(r2),
-                     dict(zip(names, sens.tolist(), strict=True)), int(res.nfev))
+                     dict(zip(names, sens.tolist(), strict=True)), best.iterations,
+                     evaluations, stop)
 
 
 def _initial_guesses(f, h, n) -> list[Pantograph]:
     """Neutral starts: the high-frequency apparent mass as the head mass, the frame masses
-    equal, half and twice it, stiffnesses from the peak dynamic stiffness."""
+    equal, half and twice it, stiffnesses from the peak dynamic stiffness (all within
+    :data:`FIT_BOX`, where the search box clips them)."""
     w = 2 * np.pi * f
-    m_head = max(float(np.median(np.abs(h[-3:] / w[-3:] ** 2))), 0.5)
-    k_head = float(np.abs(h).max())
+    m_head = float(np.clip(np.median(np.abs(h[-3:] / w[-3:] ** 2)), 0.5, FIT_BOX["masses"][1]))
+    k_head = float(np.clip(np.abs(h).max(), 1.0, FIT_BOX["stiffness"][1]))
     out = []
     for frame in (1.0, 0.5, 2.0):
         for kscale in (0.1, 0.03):

@@ -16,7 +16,15 @@ from catenary_io.pantograph import (
     write_transfer_csv,
 )
 from converters.cli import cli
-from solvers.pantograph import BenchSettings, Contact, bench, fit, frequency_response
+from solvers.pantograph import (
+    BenchSettings,
+    Contact,
+    _response_jacobian,
+    bench,
+    fit,
+    frequency_response,
+    matrices,
+)
 
 BAND = np.array([0.2, 0.7, 1.5, 3.0, 5.0, 8.0, 12.0, 20.0])
 TUNED = Contact("unilateral", 5e5, 500.0)  # the seed's tuned contact
@@ -33,6 +41,49 @@ def test_single_mass_closed_form():
     np.testing.assert_allclose(stiff, frequency_response(p, f).value, rtol=1e-6)
     head = frequency_response(read_pantograph("dsa380"), [200.0]).apparent_mass[0]
     assert abs(head) == pytest.approx(7.12, rel=0.01)
+
+
+@pytest.mark.parametrize("name", sorted(PRESET_FILES))
+def test_recursion_equals_the_matrix_formulas(name):
+    """frequency_response (an impedance recursion up the chain) against the module
+    docstring's matrix forms, solved frequency by frequency."""
+    p = read_pantograph(name)
+    M, C, K = matrices(p)
+    f = np.geomspace(0.05, 100, 40)
+    for contact in (Contact("rigid"), Contact("bilateral", 5e5, 500.0)):
+        expected = []
+        for w in 2 * np.pi * f:
+            D = K - w**2 * M + 1j * w * C
+            if contact.kind == "rigid":
+                expected.append(-(D[0, 0] - D[0, 1:] @ np.linalg.solve(D[1:, 1:], D[1:, 0])))
+            else:
+                kc = contact.stiffness + 1j * w * contact.damping
+                D[0, 0] += kc
+                expected.append(kc * (kc * np.linalg.inv(D)[0, 0] - 1))
+        np.testing.assert_allclose(frequency_response(p, f, contact).value, expected,
+                                   rtol=1e-9)
+
+
+def test_fit_jacobian_matches_finite_differences():
+    p = read_pantograph("dsa380").with_changes(damping=(1.0, 2.0, 70.0))
+    x = np.array(p.masses + p.stiffness + p.damping)
+    w = 2 * np.pi * np.geomspace(0.1, 30, 9)
+    for contact in (Contact("rigid"), TUNED):
+        H, J = _response_jacobian(x, w, contact)
+        for j in range(len(x)):
+            step = np.zeros_like(x)
+            step[j] = 1e-5 * x[j]
+            up, down = (frequency_response(_as_pantograph(p, x + s), w / (2 * np.pi),
+                                           contact).value for s in (step, -step))
+            fd = (up - down) / (2 * step[j])
+            np.testing.assert_allclose(x[j] * J[:, j] / np.abs(H), x[j] * fd / np.abs(H),
+                                       rtol=0, atol=1e-7)
+
+
+def _as_pantograph(p, x):
+    n = p.n
+    return p.with_changes(masses=tuple(x[:n]), stiffness=tuple(x[n:2 * n]),
+                          damping=tuple(x[2 * n:]))
 
 
 @pytest.mark.parametrize("name", sorted(PRESET_FILES))
