@@ -19,16 +19,27 @@ section starts before this one ends, both run in parallel over those spans, each
 working height up to the middle of the overlap and rising by ``overlap_lift`` to its
 anchor at the overlap's end mast along a parabola (a straight ramp would put the whole
 kink force on one dropper and push it into compression).
+
+Checks: :func:`check_design` holds every field to its type and to a stated range
+(:class:`DesignLimits`: tensions, spans, heights, presag, dropper gaps, element length,
+...), the names to the library and the sections to the span list, and estimates the
+mesh's node count against the mesh budget (:func:`catenary_io.mesh.node_budget`,
+raised with ``CATENARY_MAX_NODES``) before anything is generated. A design read from a
+file carries its :class:`Origin`, so every problem, including those :func:`generate`
+finds while solving the strings, names the file and the line.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
+from numbers import Integral, Real
+from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg.lapack import dgtsv
 
-from catenary_io.errors import InputError, Problem
+from catenary_io.errors import InputError, Problem, SolverError
 from catenary_io.library import Library, builtin_library
 from catenary_io.survey import DropperRow, PointRow, Survey, WireRow
 from catenary_io.units import STANDARD_GRAVITY
@@ -41,6 +52,60 @@ class StitchDesign:
     length: float
     conductor: str
     tension: float
+
+
+@dataclass(frozen=True)
+class DesignLimits:
+    """The stated bounds a design is checked against (SI units).
+
+    Engineering bounds set wide around the lines in service (the comments give the
+    usual values), not impossibilities: an expert widens one in a design file's
+    ``[limits]`` table (``max_span = 200``) or in Python with
+    ``design.with_changes(limits=replace(design.limits, max_span=200.0))``.
+    """
+
+    max_spans: int = 1000  # spans in one design (La-Ka: 36; 1000 is about 65 km)
+    min_span: float = 5.0  # m
+    max_span: float = 150.0  # m (in service 45-80 m; Re200 at most 80 m)
+    max_length: float = 100e3  # m, the sum of the spans
+    min_tension: float = 500.0  # N: any wire, and the messenger less its stitch wire
+    max_tension: float = 100e3  # N (Re330's contact wire: 27 kN)
+    min_system_height: float = 0.2  # m (1.2-1.8 m in service)
+    max_system_height: float = 5.0  # m
+    max_height: float = 10.0  # m: the contact wire above the rail (4.95-6.5 m)
+    max_presag: float = 1 / 200  # of the shortest span (the 2015 benchmark: 1/1000)
+    min_gap: float = 1.0  # m between two attachment points of one wire
+    max_droppers_per_span: int = 50
+    max_dropper_stiffness: float = 1e9  # N/m (EN 50318: 1e5 N/m)
+    max_stagger: float = 1.0  # m (+/-0.2-0.4 m in service)
+    max_overlap_lift: float = 2.0  # m
+    max_overlap_offset: float = 1.0  # m
+    min_element_length: float = 0.01  # m
+    max_element_length: float = 10.0  # m
+
+
+LIMIT_NAMES = tuple(f.name for f in fields(DesignLimits))
+COUNT_LIMITS = ("max_spans", "max_droppers_per_span")
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where a design was read from: the file, the line each key is written on
+    (``"presag"``, ``"stitch.tension"``) and the line standing for a value the file did
+    not write (its ``preset`` key's, else its first key's)."""
+
+    file: str
+    lines: dict[str, int] = field(default_factory=dict)
+    default_line: int | None = None
+
+    def line(self, *names: str) -> int | None:
+        """The line of the first of ``names`` the file wrote, else the default line."""
+        return next((self.lines[n] for n in names if n in self.lines), self.default_line)
+
+    def without(self, names) -> Origin:
+        """This origin less the lines of fields changed after reading (``names``)."""
+        return replace(self, lines={k: v for k, v in self.lines.items()
+                                    if k.split(".")[0] not in names})
 
 
 @dataclass(frozen=True)
@@ -76,10 +141,23 @@ class LineDesign:
     description: str = ""
     source: str = ""
     provenance: dict = field(default_factory=dict)
+    limits: DesignLimits = field(default_factory=DesignLimits)
+    origin: Origin | None = field(default=None, compare=False, repr=False)
 
     def with_changes(self, **changes) -> LineDesign:
-        """A copy with ``changes`` (dataclass fields) applied."""
+        """A copy with ``changes`` (dataclass fields) applied; a changed field is no
+        longer reported at its line in the design file."""
+        if self.origin is not None and "origin" not in changes:
+            changes["origin"] = self.origin.without(changes)
         return replace(self, **changes)
+
+    def problem(self, message: str, name: str, *related: str) -> Problem:
+        """A problem with field ``name``, at the line of ``name`` (or of the first of
+        ``related`` written) in the design file, or in ``<design NAME>`` without one."""
+        if self.origin is None:
+            return Problem(message, f"<design {self.name}>", field=name)
+        return Problem(message, self.origin.file, self.origin.line(name, *related),
+                       field=name)
 
     @property
     def support_x(self) -> np.ndarray:
@@ -93,6 +171,316 @@ class LineDesign:
             return np.array([span / 2])
         n = self.droppers_per_span or (math.ceil(inner / self.max_dropper_spacing - 1e-9) + 1)
         return self.first_dropper + np.linspace(0.0, inner, n)
+
+
+def finite(value) -> bool:
+    """True for a real number (not a bool) that is finite; an integer too large for a
+    float is not."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def shown(value, width: int = 40) -> str:
+    """``repr(value)``, cut to ``width`` characters for a message."""
+    text = repr(value)
+    return text if len(text) <= width else text[:width] + "..."
+
+
+# --- checks -------------------------------------------------------------------------
+NAME_FIELDS = ("name", "contact_wire", "messenger_wire", "dropper_conductor",
+               "dropper_top_clamp", "dropper_bottom_clamp", "steady_arm", "support")
+TEXT_FIELDS = ("description", "source")
+NUMBER_FIELDS = ("contact_wire_tension", "messenger_tension", "system_height",
+                 "contact_wire_height", "presag", "first_dropper", "max_dropper_spacing",
+                 "stagger", "overlap_lift", "overlap_offset", "element_length")
+UNSET_NUMBER_FIELDS = ("dropper_stiffness", "damping_ratio")  # NaN: not given
+COMPONENT_KINDS = {"dropper_top_clamp": ("dropper_clamp", "clamp"),
+                   "dropper_bottom_clamp": ("dropper_clamp", "clamp"),
+                   "steady_arm": ("steady_arm",), "support": ("support",)}
+
+
+def check_design(design: LineDesign, library: Library | None = None) -> list[Problem]:
+    """Every problem with ``design`` (types, stated ranges, library names, sections,
+    dropper layout, mesh size); an empty list when it is sound."""
+    lib = library or builtin_library()
+    p = _check_types(design)
+    if p:
+        return p
+    p = _check_spans(design, lib)
+    if p:
+        return p
+    for check in (_check_numbers, _check_names, _check_sections, _check_profile):
+        p += check(design, lib)
+    if p:
+        return p
+    for check in (_check_droppers, _check_stitch, _check_size):
+        p += check(design, lib)
+    return p
+
+
+def _pairs(value, kind) -> bool:
+    return isinstance(value, tuple | list) and all(
+        isinstance(v, tuple | list) and len(v) == 2 and all(kind(x) for x in v) for v in value)
+
+
+def _whole(value) -> bool:
+    return isinstance(value, Integral) and not isinstance(value, bool)
+
+
+def _check_types(d: LineDesign) -> list[Problem]:
+    p = []
+
+    def want(ok: bool, name: str, what: str, value) -> None:
+        if not ok:
+            p.append(d.problem(f"expected {what}, got {shown(value)}", name))
+
+    for name in NAME_FIELDS + TEXT_FIELDS:
+        value = getattr(d, name)
+        want(isinstance(value, str), name, "text", value)
+    for name in NUMBER_FIELDS:
+        want(finite(getattr(d, name)), name, "a finite number", getattr(d, name))
+    for name in UNSET_NUMBER_FIELDS:
+        value = getattr(d, name)
+        want(finite(value) or (isinstance(value, float) and math.isnan(value)), name,
+             "a finite number (or NaN: not given)", value)
+    want(isinstance(d.spans, tuple | list) and all(finite(s) for s in d.spans), "spans",
+         "a list of finite span lengths [m]", d.spans)
+    want(_whole(d.droppers_per_span), "droppers_per_span", "a whole number",
+         d.droppers_per_span)
+    want(_pairs(d.sections, _whole), "sections", "a list of [first, last] support "
+         "indices", d.sections)
+    want(_pairs(d.height_profile, finite), "height_profile", "a list of [x, height] "
+         "pairs [m]", d.height_profile)
+    want(isinstance(d.provenance, dict), "provenance", "a table", d.provenance)
+    if d.stitch is not None:
+        st = d.stitch
+        want(isinstance(st, StitchDesign), "stitch", "a stitch wire (length, conductor, "
+             "tension)", st)
+        if isinstance(st, StitchDesign):
+            want(finite(st.length), "stitch.length", "a finite number", st.length)
+            want(finite(st.tension), "stitch.tension", "a finite number", st.tension)
+            want(isinstance(st.conductor, str), "stitch.conductor", "text", st.conductor)
+    if not isinstance(d.limits, DesignLimits):
+        want(False, "limits", "design limits", d.limits)
+    else:
+        for name in LIMIT_NAMES:
+            value = getattr(d.limits, name)
+            want((_whole(value) if name in COUNT_LIMITS else finite(value)) and value > 0,
+                 f"limits.{name}", "a positive whole number" if name in COUNT_LIMITS
+                 else "a positive finite number", value)
+    return p
+
+
+def _outside(value: float, low: float, high: float, unit: str, bounds: str) -> str:
+    return (f"{value:.6g} {unit} is outside {low:.6g} to {high:.6g} {unit} "
+            f"({bounds})").replace("  ", " ")
+
+
+class _Range(NamedTuple):
+    """A number's stated range; ``open`` names an end that is excluded, ``related`` the
+    fields its bounds depend on."""
+
+    name: str
+    value: float
+    low: float
+    high: float
+    unit: str
+    bounds: str
+    open: str = ""
+    related: tuple[str, ...] = ()
+
+
+def _ranges(d: LineDesign) -> list[_Range]:
+    lim, short = d.limits, min(d.spans)
+    tension = "min_tension, max_tension"
+    rows = [
+        _Range("contact_wire_tension", d.contact_wire_tension, lim.min_tension,
+               lim.max_tension, "N", tension),
+        _Range("messenger_tension", d.messenger_tension, lim.min_tension, lim.max_tension,
+               "N", tension),
+        _Range("system_height", d.system_height, lim.min_system_height,
+               lim.max_system_height, "m", "min_system_height, max_system_height"),
+        _Range("contact_wire_height", d.contact_wire_height, 0.0, lim.max_height, "m",
+               "above the rail, at most max_height", "low"),
+        _Range("presag", d.presag, 0.0, lim.max_presag * short, "m",
+               f"max_presag = {lim.max_presag:.4g} of the shortest span, {short:g} m",
+               related=("spans",)),
+        _Range("first_dropper", d.first_dropper, lim.min_gap, short / 2, "m",
+               "min_gap, below half the shortest span", "high", ("spans",)),
+        _Range("max_dropper_spacing", d.max_dropper_spacing, lim.min_gap, lim.max_span,
+               "m", "min_gap, max_span"),
+        _Range("stagger", d.stagger, 0.0, lim.max_stagger, "m", "max_stagger"),
+        _Range("overlap_lift", d.overlap_lift, 0.0, lim.max_overlap_lift, "m",
+               "max_overlap_lift"),
+        _Range("overlap_offset", d.overlap_offset, 0.0, lim.max_overlap_offset, "m",
+               "max_overlap_offset"),
+        _Range("element_length", d.element_length, lim.min_element_length,
+               lim.max_element_length, "m", "min_element_length, max_element_length"),
+    ]
+    if not math.isnan(d.dropper_stiffness):
+        rows.append(_Range("dropper_stiffness", d.dropper_stiffness, 0.0,
+                           lim.max_dropper_stiffness, "N/m",
+                           "positive, at most max_dropper_stiffness", "low"))
+    if not math.isnan(d.damping_ratio):
+        rows.append(_Range("damping_ratio", d.damping_ratio, 0.0, 1.0, "",
+                           "a fraction of critical damping, below 1", "high"))
+    if d.stitch is not None:
+        rows += [_Range("stitch.length", d.stitch.length, 2 * lim.min_gap,
+                        short - lim.min_gap, "m", "min_gap either side of the support, "
+                        "min_gap shorter than the shortest span", related=("stitch", "spans")),
+                 _Range("stitch.tension", d.stitch.tension, lim.min_tension,
+                        d.messenger_tension - lim.min_tension, "N", "min_tension, leaving "
+                        "the messenger between its clamps min_tension",
+                        related=("stitch", "messenger_tension"))]
+    return rows
+
+
+def _check_numbers(d: LineDesign, lib: Library) -> list[Problem]:
+    p = []
+    for r in _ranges(d):
+        above = r.value > r.low if r.open == "low" else r.value >= r.low
+        below = r.value < r.high if r.open == "high" else r.value <= r.high
+        if not (above and below):
+            p.append(d.problem(_outside(r.value, r.low, r.high, r.unit, r.bounds), r.name,
+                               *r.related))
+    if not 0 <= d.droppers_per_span <= d.limits.max_droppers_per_span:
+        p.append(d.problem(f"{d.droppers_per_span} is outside 0 (spaced by "
+                           f"max_dropper_spacing) to {d.limits.max_droppers_per_span} "
+                           "(max_droppers_per_span)", "droppers_per_span"))
+    return p
+
+
+def _check_spans(d: LineDesign, lib: Library) -> list[Problem]:
+    lim, spans = d.limits, np.asarray(d.spans, dtype=float)
+    if not 1 <= len(spans) <= lim.max_spans:
+        return [d.problem(f"{len(spans)} spans: expected 1 to {lim.max_spans} (max_spans)",
+                          "spans")]
+    bad = np.where((spans < lim.min_span) | (spans > lim.max_span))[0]
+    if len(bad):
+        k = int(bad[0])
+        return [d.problem(f"span {k + 1} of {len(spans)}: "
+                          + _outside(spans[k], lim.min_span, lim.max_span, "m",
+                                     "min_span, max_span"), "spans")]
+    if spans.sum() > lim.max_length:
+        return [d.problem(f"the spans add up to {spans.sum():.6g} m, over max_length = "
+                          f"{lim.max_length:.6g} m", "spans")]
+    return []
+
+
+def _check_names(d: LineDesign, lib: Library) -> list[Problem]:
+    p = [] if d.name.strip() else [d.problem("the line needs a name", "name")]
+    conductors = [(n, getattr(d, n)) for n in ("contact_wire", "messenger_wire",
+                                               "dropper_conductor")]
+    if d.stitch is not None:
+        conductors.append(("stitch.conductor", d.stitch.conductor))
+    for name, value in conductors:
+        if value not in lib.conductors:
+            p.append(d.problem(f"unknown wire type '{value}' (not in the conductor library)",
+                               name, name.split(".")[0]))
+    for name, kinds in COMPONENT_KINDS.items():
+        comp = lib.components.get(getattr(d, name))
+        if comp is None or comp.kind not in kinds:
+            known = sorted(c.name for c in lib.components.values() if c.kind in kinds)
+            p.append(d.problem(f"'{getattr(d, name)}' is not a {' or '.join(kinds)} in the "
+                               f"component library (known: {', '.join(known)})", name))
+    return p
+
+
+def _check_sections(d: LineDesign, lib: Library) -> list[Problem]:
+    n, secs = len(d.spans), [tuple(s) for s in d.sections]
+    if not secs:
+        return []
+    why = None
+    bad = [k for k, (a, b) in enumerate(secs) if not 0 <= a < b <= n]
+    if bad:
+        a, b = secs[bad[0]]
+        why = f"section {bad[0] + 1} ({a}, {b}) is not a support range inside 0..{n}"
+    elif secs[0][0] != 0 or max(b for _, b in secs) != n:
+        why = f"the sections must cover the whole line, supports 0 to {n}"
+    else:
+        for k, ((a0, b0), (a1, b1)) in enumerate(zip(secs, secs[1:], strict=False), start=1):
+            if not (a0 < a1 and b0 <= b1):
+                why = (f"section {k + 1} ({a1}, {b1}) must start and end after section {k} "
+                       f"({a0}, {b0})")
+            elif a1 > b0:
+                why = f"sections {k} and {k + 1} leave spans {b0}..{a1} without a wire"
+            if why:
+                break
+    return [d.problem(why, "sections", "n_sections")] if why else []
+
+
+def _check_profile(d: LineDesign, lib: Library) -> list[Problem]:
+    if not d.height_profile:
+        return []
+    x, h = np.asarray(d.height_profile, dtype=float).T
+    if np.any(np.diff(x) <= 0):
+        return [d.problem("the x positions must increase", "height_profile")]
+    bad = np.where((h <= 0) | (h > d.limits.max_height))[0]
+    if len(bad):
+        return [d.problem(f"height at x = {x[bad[0]]:g} m: "
+                          + _outside(h[bad[0]], 0, d.limits.max_height, "m",
+                                     "above the rail, at most max_height"), "height_profile")]
+    return []
+
+
+def _check_droppers(d: LineDesign, lib: Library) -> list[Problem]:
+    gap = d.limits.min_gap
+    for span in np.unique(d.spans):
+        offsets = d.dropper_offsets(span)
+        gaps = np.diff(np.concatenate([[0.0], offsets, [span]]))
+        if len(offsets) > d.limits.max_droppers_per_span:
+            return [d.problem(f"{len(offsets)} droppers in a {span:g} m span, over "
+                              f"max_droppers_per_span = {d.limits.max_droppers_per_span}",
+                              "max_dropper_spacing", "droppers_per_span")]
+        if gaps.min() < gap:
+            return [d.problem(f"droppers in a {span:g} m span would come {gaps.min():.3g} m "
+                              f"apart (or from the support), under min_gap = {gap:g} m",
+                              "first_dropper", "droppers_per_span", "max_dropper_spacing")]
+    return []
+
+
+def _check_stitch(d: LineDesign, lib: Library) -> list[Problem]:
+    if d.stitch is None:
+        return []
+    half, gap = d.stitch.length / 2, d.limits.min_gap
+    for span in np.unique(d.spans):
+        offsets = d.dropper_offsets(span)
+        near = np.minimum(np.abs(offsets - half), np.abs(span - offsets - half)).min()
+        if near < gap:
+            return [d.problem(f"a stitch end would come {near:.3g} m from a dropper in a "
+                              f"{span:g} m span, under min_gap = {gap:g} m", "stitch.length",
+                              "stitch")]
+    return []
+
+
+def estimated_nodes(design: LineDesign) -> int:
+    """About how many nodes the design's mesh has (an estimate from above: wire lengths
+    along the track plus 10 % for sag, lift and stagger; one node per point)."""
+    xs, h = design.support_x, design.element_length
+    counts = np.array([len(design.dropper_offsets(s)) for s in design.spans])
+    total = 0.0
+    for a, b in design.sections or ((0, len(design.spans)),):
+        wire = 1.1 * (xs[b] - xs[a]) / h + (b - a + 1) + counts[a:b].sum()
+        total += 2 * wire
+        if design.stitch is not None:
+            total += max(b - a - 1, 0) * (1.1 * design.stitch.length / h + 4)
+    return int(total)
+
+
+def _check_size(d: LineDesign, lib: Library) -> list[Problem]:
+    from catenary_io.mesh import MAX_NODES_VARIABLE, node_budget
+
+    budget, nodes = node_budget(), estimated_nodes(d)
+    if nodes <= budget:
+        return []
+    return [d.problem(f"the mesh would have about {nodes:.4g} nodes ({len(d.spans)} spans, "
+                      f"{d.element_length:g} m elements), over the budget of {budget}: use a "
+                      f"longer element_length or fewer spans, or raise the budget with "
+                      f"{MAX_NODES_VARIABLE}", "element_length", "spans")]
 
 
 def layout_sections(n_spans: int, n_sections: int, overlap_spans: int) -> tuple:
@@ -116,11 +504,12 @@ def layout_sections(n_spans: int, n_sections: int, overlap_spans: int) -> tuple:
 def _string(x_held, z_held, x_free, p_free, w, H):
     """Taut-string shape: heights at free points and downward loads on held points.
 
-    ``x_held``/``z_held`` sorted held points; free points carry downward loads ``p_free``
+    ``x_held``/``z_held`` held points; free points carry downward loads ``p_free``
     [N]; ``w`` [N/m] the weight per horizontal length; ``H`` [N] the horizontal tension,
-    a number or a function of x giving each segment's tension at its middle. Vertical
-    equilibrium of every free node is a tridiagonal system; with the weight lumped at
-    the nodes it gives exact nodal heights of the funicular (parabolic) string.
+    a number or a function giving each segment's tension from the x of its middle (an
+    array). Vertical equilibrium of every free node is a tridiagonal system (LAPACK's
+    ``gtsv``: a long section has thousands of points); with the weight lumped at the
+    nodes it gives exact nodal heights of the funicular (parabolic) string.
     """
     x_held, z_held = np.asarray(x_held, float), np.asarray(z_held, float)
     x_free, p_free = np.asarray(x_free, float), np.asarray(p_free, float)
@@ -130,25 +519,35 @@ def _string(x_held, z_held, x_free, p_free, w, H):
     held = np.concatenate([np.ones(len(x_held), bool), np.zeros(len(x_free), bool)])[order]
     load = np.concatenate([np.zeros(len(x_held)), p_free])[order]
     dx = np.diff(x)
-    mid = x[:-1] + dx / 2
-    tension = np.array([H(xm) for xm in mid]) if callable(H) else np.full(len(dx), float(H))
-    c = tension / dx  # segment stiffness H / dx
+    c = (H(x[:-1] + dx / 2) if callable(H) else float(H)) / dx  # segment stiffness H / dx
     nodal = load + w * np.concatenate([[0], dx / 2]) + w * np.concatenate([dx / 2, [0]])
-    n = len(x)
-    A = np.zeros((n, n))
-    A[np.arange(n - 1), np.arange(n - 1)] += c
-    A[np.arange(1, n), np.arange(1, n)] += c
-    A[np.arange(n - 1), np.arange(1, n)] -= c
-    A[np.arange(1, n), np.arange(n - 1)] -= c
-    z = np.zeros(n)
-    z[held] = z_held[np.argsort(x_held, kind="stable")] if len(x_held) else z_held
-    f = ~held
-    z[f] = np.linalg.solve(A[np.ix_(f, f)], -nodal[f] - A[np.ix_(f, held)] @ z[held])
+    z = np.zeros(len(x))
+    z[held] = z_held[np.argsort(x_held, kind="stable")]
+    free = np.flatnonzero(~held)
+    if len(free):
+        z[free] = _solve_free(c, held, z, free, nodal)
+    flux = c * np.diff(z)  # the string's vertical pull across each segment
     # downward load on each held node: what the string pulls, plus its lumped weight
-    reaction = (A @ z)[held] + nodal[held]
-    z_free = np.empty(len(x_free))
-    z_free[:] = z[~held][np.argsort(np.argsort(x_free, kind="stable"), kind="stable")]
+    reaction = (np.concatenate([[0], flux]) - np.concatenate([flux, [0]]) + nodal)[held]
+    z_free = z[free][np.argsort(np.argsort(x_free, kind="stable"), kind="stable")]
     return z_free, reaction
+
+
+def _solve_free(c, held, z, free, nodal):
+    """Heights of the free nodes: the tridiagonal rows of the string's stiffness."""
+    left = np.concatenate([[0.0], c])[free]  # stiffness to the node before
+    right = np.concatenate([c, [0.0]])[free]  # and after
+    zpad, hpad = np.concatenate([[0.0], z, [0.0]]), np.concatenate([[False], held, [False]])
+    rhs = (-nodal[free] + left * np.where(hpad[free], zpad[free], 0.0)
+           + right * np.where(hpad[free + 2], zpad[free + 2], 0.0))
+    linked = np.diff(free) == 1  # consecutive free nodes share a segment
+    off = np.where(linked, -right[:-1], 0.0)
+    if len(free) == 1:  # gtsv wants at least two rows
+        return rhs / (left + right)
+    *_, z_free, info = dgtsv(off, left + right, off, rhs)
+    if info != 0:
+        raise SolverError(f"string heights: tridiagonal system singular (LAPACK info {info})")
+    return z_free
 
 
 def _height(design: LineDesign, x: np.ndarray) -> np.ndarray:
@@ -158,38 +557,37 @@ def _height(design: LineDesign, x: np.ndarray) -> np.ndarray:
     return np.full(np.shape(x), design.contact_wire_height, dtype=float)
 
 
-def _check(design: LineDesign, lib: Library) -> None:
-    p = []
-    src = f"<design {design.name}>"
-    if not design.spans or any(not (s > 0) for s in design.spans):
-        p.append(Problem("spans must be a non-empty list of positive lengths", src, field="spans"))
-    for name, value in (("contact_wire_tension", design.contact_wire_tension),
-                        ("messenger_tension", design.messenger_tension),
-                        ("system_height", design.system_height),
-                        ("element_length", design.element_length)):
-        if not value > 0:
-            p.append(Problem(f"must be positive, got {value}", src, field=name))
-    for name in ("contact_wire", "messenger_wire", "dropper_conductor"):
-        if getattr(design, name) not in lib.conductors:
-            p.append(Problem(f"unknown wire type '{getattr(design, name)}'", src, field=name))
-    if design.stitch and design.stitch.conductor not in lib.conductors:
-        p.append(Problem(f"unknown wire type '{design.stitch.conductor}'", src, field="stitch"))
-    if design.spans and min(design.spans) <= 2 * design.first_dropper:
-        p.append(Problem("first_dropper must be less than half the shortest span", src,
-                         field="first_dropper"))
-    n = len(design.spans)
-    for k, (a, b) in enumerate(design.sections):
-        if not (0 <= a < b <= n):
-            p.append(Problem(f"section {k + 1} support range ({a}, {b}) is outside 0..{n}", src,
-                             field="sections"))
-    if p:
-        raise InputError(p)
+def _check_hung(design: LineDesign, sec: str, d_x, lifted, f_dropper, length,
+                heights) -> None:
+    """Refuse a section whose droppers would push or be too short (written so that a
+    NaN counts as a failure); ``lifted`` marks the droppers in an overlap's rise."""
+    if not np.all(np.isfinite(heights)):
+        raise InputError(design.problem(f"section {sec}: the wires' heights do not come out "
+                                        "finite", "contact_wire_tension", "messenger_tension"))
+    bad = np.flatnonzero(~(f_dropper > 0))
+    if len(bad):
+        k = bad[0]
+        causes = ["overlap_lift"] if lifted[k] else []
+        causes += [n for n in ("presag", "height_profile") if getattr(design, n)]
+        causes += ["contact_wire_tension"]
+        raise InputError(design.problem(
+            f"section {sec}: dropper at x = {d_x[k]:.2f} m would be in compression (the "
+            "contact wire is bent more than its tension and weight allow; check "
+            f"{', '.join(causes)})", *causes))
+    short = np.flatnonzero(~(length >= 0.1))
+    if len(short):
+        raise InputError(design.problem(
+            f"section {sec}: dropper at x = {d_x[short[0]]:.2f} m is "
+            f"{length[short[0]] * 1000:.0f} mm long (at least 100 mm); increase the system "
+            "height or the messenger tension", "system_height", "messenger_tension"))
 
 
 def generate(design: LineDesign, library: Library | None = None) -> Survey:
     """Generate the survey (designed geometry) of a line design."""
     lib = library or builtin_library()
-    _check(design, lib)
+    problems = check_design(design, lib)
+    if problems:
+        raise InputError(problems)
     g = STANDARD_GRAVITY
     xs = design.support_x
     sections = design.sections or ((0, len(design.spans)),)
@@ -220,15 +618,17 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
                 out += np.clip((x - xc) / (xs[b] - xc), 0, 1) ** 2 * design.overlap_lift
             return out
 
-        def y_at(x, a=a, b=b, s=s, prev_end=prev_end, next_start=next_start):
-            sup_y = np.array([stagger_y(i) for i in range(a, b + 1)])
-            if three_d:
-                in_overlap = np.zeros(b - a + 1, bool)
-                if prev_end is not None and prev_end > a:
-                    in_overlap[: prev_end - a + 1] = True
-                if next_start is not None and next_start < b:
-                    in_overlap[next_start - a:] = True
-                sup_y = sup_y + in_overlap * design.overlap_offset / 2 * (1 if s % 2 else -1)
+        # the contact wire's lateral position at this section's supports
+        sup_y = np.array([stagger_y(i) for i in range(a, b + 1)])
+        if three_d:
+            in_overlap = np.zeros(b - a + 1, bool)
+            if prev_end is not None and prev_end > a:
+                in_overlap[: prev_end - a + 1] = True
+            if next_start is not None and next_start < b:
+                in_overlap[next_start - a:] = True
+            sup_y = sup_y + in_overlap * design.overlap_offset / 2 * (1 if s % 2 else -1)
+
+        def y_at(x, a=a, b=b, sup_y=sup_y):
             return np.interp(x, xs[a:b + 1], sup_y)
 
         sup = np.arange(a, b + 1)
@@ -270,10 +670,10 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
         def messenger_tension(x, stitch_sup=stitch_sup):
             # a pretensioned stitch wire pulls its clamps together: the messenger between
             # them carries its tension less the stitch wire's
-            if design.stitch and any(abs(x - xs[i]) < design.stitch.length / 2
-                                     for i in stitch_sup):
-                return design.messenger_tension - design.stitch.tension
-            return design.messenger_tension
+            tension = np.full(np.shape(x), design.messenger_tension)
+            for i in stitch_sup:
+                tension[np.abs(x - xs[i]) < design.stitch.length / 2] -= design.stitch.tension
+            return tension
 
         z_stitch_ends = {i: (z_mw_sup[i - a], z_mw_sup[i - a]) for i in stitch_sup}
         for _ in range(6):
@@ -305,17 +705,8 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
             z_top = new_top
             if done:
                 break
-        bad = np.where(f_dropper <= 0)[0]
-        if len(bad):
-            raise InputError(Problem(f"section {sec}: dropper at x = {d_x[bad[0]]:.2f} m would "
-                                     "be in compression (presag or heights infeasible)",
-                                     f"<design {design.name}>", field="presag"))
-        short = np.where(z_top - z_bot < 0.1)[0]
-        if len(short):
-            raise InputError(Problem(f"section {sec}: dropper at x = {d_x[short[0]]:.2f} m is "
-                                     f"{(z_top - z_bot)[short[0]] * 1000:.0f} mm long; increase "
-                                     "the system height", f"<design {design.name}>",
-                                     field="system_height"))
+        _check_hung(design, sec, d_x, lift(d_x) > 0, f_dropper, z_top - z_bot,
+                    np.concatenate([z_arm, z_top]))
 
         # --- survey rows -----------------------------------------------------------
         cw_name, mw_name = f"{sec}.CW", f"{sec}.MW"
@@ -369,18 +760,19 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
     meta = {"description": design.description, "source": design.source}
     if not math.isnan(design.damping_ratio):
         meta["damping_ratio"] = design.damping_ratio
+    source = design.origin.file if design.origin else f"<design {design.name}>"
     return Survey(name=design.name, wires=wires, points=points, droppers=droppers, library=lib,
-                  element_length=design.element_length, gravity=g, meta=meta,
-                  source=f"<design {design.name}>")
+                  element_length=design.element_length, gravity=g, meta=meta, source=source)
 
 
-def parse_spans(text: str) -> tuple[float, ...]:
-    """Span list from text like ``60x10`` or ``63,65x3,45`` [m].
+def parse_spans(text: str, max_spans: int = DesignLimits.max_spans) -> tuple[float, ...]:
+    """Span list from text like ``60x10`` or ``63,65x3,45`` [m]; more than ``max_spans``
+    spans are refused before the list is made.
 
     >>> parse_spans("60x2,45")
     (60.0, 60.0, 45.0)
     """
-    spans: list[float] = []
+    parts: list[tuple[float, int]] = []
     for part in str(text).replace(" ", "").split(","):
         if not part:
             continue
@@ -390,9 +782,14 @@ def parse_spans(text: str) -> tuple[float, ...]:
         except ValueError:
             raise InputError(Problem(f"'{part}' is not a span (expected LENGTH or LENGTHxCOUNT)",
                                      field="spans")) from None
-        if not value > 0 or n < 1:
-            raise InputError(Problem(f"'{part}': spans must be positive", field="spans"))
-        spans += [value] * n
-    if not spans:
+        if not (finite(value) and value > 0) or n < 1:
+            raise InputError(Problem(f"'{part}': spans must be positive and finite",
+                                     field="spans"))
+        parts.append((value, n))
+    total = sum(n for _, n in parts)
+    if not total:
         raise InputError(Problem("no spans given", field="spans"))
-    return tuple(spans)
+    if total > max_spans:
+        raise InputError(Problem(f"{total} spans: expected at most {max_spans} (max_spans)",
+                                 field="spans"))
+    return tuple(value for value, n in parts for _ in range(n))
