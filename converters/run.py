@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,6 +49,9 @@ OUTPUTS = {"body": "reduction", "decks": "decks", "interaction": "interaction",
 DEFAULT_FMAX = 5.0  # Hz: quick default; the seed used 0-30 Hz (set fmax = 30)
 DEFAULT_PANTOGRAPHS = ("dsa380",)
 DEFAULT_SPEEDS = (200.0,)  # km/h: the Re200 example's design speed
+MAX_FMAX = 100.0  # Hz: pantograph models hold to 20-30 Hz, EN 50318 filters at 20 Hz
+MAX_SPEED = 600.0  # km/h: above any railway's (the record is 574.8 km/h)
+MAX_BEHIND = 1000.0  # m between pantographs: a train is at most about 400 m long
 
 
 @dataclass
@@ -85,56 +88,193 @@ def _load_line(spec: str, base: Path):
 
 
 def read_project(path: str | Path | None) -> dict:
-    """The project settings; ``None`` gives the built-in default project."""
+    """The project settings, every one checked up front (types, stated ranges, a line
+    and pantographs that resolve, the interaction range inside the line where its length
+    is known without meshing); ``None`` gives the built-in default project. Every
+    problem names the project file and the line of its key; all are raised at once."""
     if path is None:
         return {"name": "default project (built-in La-Ka example)", "line": DEFAULT_LINE,
                 "base": Path.cwd(), "fmax": DEFAULT_FMAX,
                 "pantographs": list(DEFAULT_PANTOGRAPHS), "speeds": list(DEFAULT_SPEEDS),
                 "interaction_range": "overlap", "outputs": list(OUTPUTS)}
+    from catenary_io.design_file import read_toml_located
+
     path = Path(path)
+    toml = read_toml_located(path, "project file")
+    check = _ProjectCheck(toml, path.parent)
+    settings = check.settings()
+    if check.problems:
+        raise InputError(check.problems)
+    return settings
+
+
+class _ProjectCheck:
+    """Reads a project file's keys into settings, collecting located problems."""
+
+    def __init__(self, toml, base: Path):
+        self.toml, self.base, self.data = toml, base, toml.data
+        self.problems: list[Problem] = []
+
+    def bad(self, message: str, *key) -> None:
+        self.problems.append(self.toml.problem(message, *key))
+
+    def settings(self) -> dict:
+        for key in self.data:
+            if key not in PROJECT_KEYS:
+                self.bad(f"unknown key '{key}' (known: {', '.join(PROJECT_KEYS)})", key)
+        name = self.data.get("name", Path(self.toml.src).stem)
+        if not isinstance(name, str):
+            self.bad("expected text (in quotes)", "name")
+        line, extent = self._line()
+        return {"name": name, "line": line, "base": self.base, "fmax": self._fmax(),
+                "pantographs": self._pantographs(), "speeds": self._speeds(),
+                "interaction_range": self._range(extent), "outputs": self._outputs()}
+
+    def _number(self, value, low: float, high: float, unit: str, *key) -> float | None:
+        """``value`` as a float in (low, high], else None with a problem at ``key``."""
+        from catenary_io.design import finite, shown
+
+        if finite(value) and low < value <= high:
+            return float(value)
+        self.bad(f"expected a number above {low:g} and at most {high:g} {unit}, got "
+                 f"{shown(value)}", *key)
+        return None
+
+    def _line(self) -> tuple[str | None, tuple[float, float] | None]:
+        """The line spec, and the x range [m] of the line where it is known cheaply."""
+        from catenary_io.formats import READERS
+        from catenary_io.presets import EXAMPLES, PRESETS
+
+        spec = self.data.get("line")
+        if "line" not in self.data:
+            first = min(self.toml.lines.values(), default=1)
+            self.problems.append(Problem("missing key 'line' (an example, a preset, or a "
+                                         ".csv/.toml/.bdf file)", self.toml.src, first,
+                                         field="line"))
+            return None, None
+        if not isinstance(spec, str) or not spec.strip():
+            self.bad("expected the name of an example or preset, or a file, in quotes",
+                     "line")
+            return None, None
+        known = {**EXAMPLES, **PRESETS}
+        if spec in known:
+            return spec, _design_extent(known[spec]())
+        file = self.base / spec
+        if not _is_file(file):
+            self.bad(f"'{spec}' is neither an example or preset ({', '.join(known)}) nor a "
+                     f"file (looked for {file})", "line")
+        elif file.suffix.lower() not in READERS:
+            self.bad(f"'{spec}': unknown file type (known: {', '.join(READERS)})", "line")
+        else:
+            return spec, self._file_extent(file)
+        return None, None
+
+    def _file_extent(self, file: Path) -> tuple[float, float] | None:
+        """Read a design or survey line file (its own problems join ours); a deck's
+        length is not known before it is read in full (the model stage checks it)."""
+        suffix = file.suffix.lower()
+        try:
+            if suffix == ".toml":
+                from catenary_io.design_file import read_design
+
+                return _design_extent(read_design(file))
+            if suffix in (".csv", ".survey"):
+                from catenary_io.survey import read_survey
+
+                xs = [p.x for p in read_survey(file).points]
+                return (min(xs), max(xs)) if xs else None
+        except InputError as exc:
+            self.problems += exc.problems
+        return None
+
+    def _fmax(self) -> float | None:
+        return self._number(self.data.get("fmax", DEFAULT_FMAX), 0.0, MAX_FMAX, "Hz", "fmax")
+
+    def _pantographs(self) -> list[str]:
+        specs = self.data.get("pantographs", list(DEFAULT_PANTOGRAPHS))
+        if isinstance(specs, str):
+            specs = [specs]
+        if not (isinstance(specs, list) and specs and all(isinstance(p, str) for p in specs)):
+            self.bad("expected a list of pantograph names or files (NAME[@METRES_BEHIND])",
+                     "pantographs")
+            return []
+        return [spec for spec in map(self._pantograph, specs) if spec is not None]
+
+    def _pantograph(self, spec: str) -> str | None:
+        """One ``NAME[@METRES]``: a file relative to the project (resolved, and read to
+        check it) or a preset."""
+        from catenary_io.pantograph import PRESET_FILES, read_pantograph
+
+        name, at, behind = spec.partition("@")
+        if at:
+            try:
+                distance = float(behind) if behind else 0.0
+            except ValueError:
+                distance = math.nan
+            if not (math.isfinite(distance) and 0 <= distance <= MAX_BEHIND):
+                self.bad(f"'{spec}': the distance behind the leading pantograph must be 0 to "
+                         f"{MAX_BEHIND:g} m", "pantographs")
+                return None
+        file = self.base / name
+        if _is_file(file):
+            try:
+                read_pantograph(file)
+            except InputError as exc:
+                self.bad(f"pantograph '{name}' cannot be used: {exc}", "pantographs")
+                return None
+            return f"{file.resolve()}{at}{behind}"
+        if name in PRESET_FILES:
+            return spec
+        self.bad(f"pantograph '{name}' is neither a preset ({', '.join(PRESET_FILES)}) nor "
+                 f"a file (looked for {file})", "pantographs")
+        return None
+
+    def _speeds(self) -> list[float]:
+        speeds = self.data.get("speeds", list(DEFAULT_SPEEDS))
+        if not isinstance(speeds, list):
+            speeds = [speeds]
+        if not speeds:
+            self.bad("expected at least one speed [km/h]", "speeds")
+        values = [self._number(v, 0.0, MAX_SPEED, "km/h", "speeds") for v in speeds]
+        return [v for v in values if v is not None]
+
+    def _range(self, extent: tuple[float, float] | None):
+        rng = self.data.get("interaction_range")
+        if rng is None or rng == "overlap":
+            return rng
+        if not (isinstance(rng, list) and len(rng) == 2):
+            self.bad("expected [start, end] in metres or 'overlap'", "interaction_range")
+            return None
+        from catenary_io.design import finite
+
+        low, high = extent if extent else (-math.inf, math.inf)
+        if not (all(finite(v) for v in rng) and low <= rng[0] < rng[1] <= high):
+            inside = f" inside the line, {low:g} to {high:g} m" if extent else ""
+            self.bad(f"expected [start, end] with start < end{inside}, got {rng}",
+                     "interaction_range")
+            return None
+        return [float(v) for v in rng]
+
+    def _outputs(self) -> list[str]:
+        outputs = self.data.get("outputs", list(OUTPUTS))
+        if not isinstance(outputs, list) or any(o not in OUTPUTS for o in outputs):
+            self.bad(f"outputs must be a list of {', '.join(OUTPUTS)}", "outputs")
+            return []
+        return outputs
+
+
+def _is_file(path: Path) -> bool:
+    """``path.is_file()``, False for a name the system cannot look up (too long)."""
     try:
-        data = tomllib.loads(path.read_text("utf-8"))
-    except FileNotFoundError:
-        raise InputError(Problem("project file not found", str(path))) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(Problem(f"not valid TOML: {exc}", str(path))) from None
-    unknown = [k for k in data if k not in PROJECT_KEYS]
-    if unknown:
-        raise InputError(Problem(f"unknown key '{unknown[0]}' (known: {', '.join(PROJECT_KEYS)})",
-                                 str(path), field=unknown[0]))
-    if "line" not in data:
-        raise InputError(Problem("missing key 'line'", str(path), field="line"))
-    try:
-        fmax = float(data.get("fmax", DEFAULT_FMAX))
-    except (TypeError, ValueError):
-        raise InputError(Problem("fmax must be a number [Hz]", str(path), field="fmax")) from None
-    pans = data.get("pantographs", list(DEFAULT_PANTOGRAPHS))
-    if isinstance(pans, str):
-        pans = [pans]
-    if not isinstance(pans, list) or not all(isinstance(p, str) for p in pans):
-        raise InputError(Problem("pantographs must be a list of names or files",
-                                 str(path), field="pantographs"))
-    speeds = data.get("speeds", list(DEFAULT_SPEEDS))
-    if isinstance(speeds, int | float):
-        speeds = [speeds]
-    if not isinstance(speeds, list) or not all(isinstance(v, int | float) and v > 0
-                                               for v in speeds):
-        raise InputError(Problem("speeds must be a list of positive numbers [km/h]",
-                                 str(path), field="speeds"))
-    rng = data.get("interaction_range")
-    if rng is not None and rng != "overlap" and not (
-            isinstance(rng, list) and len(rng) == 2
-            and all(isinstance(v, int | float) for v in rng) and rng[1] > rng[0]):
-        raise InputError(Problem("interaction_range must be [start, end] in metres or "
-                                 "'overlap'", str(path), field="interaction_range"))
-    outputs = data.get("outputs", list(OUTPUTS))
-    if not isinstance(outputs, list) or any(o not in OUTPUTS for o in outputs):
-        raise InputError(Problem(f"outputs must be a list of {', '.join(OUTPUTS)}", str(path),
-                                 field="outputs"))
-    return {"name": data.get("name", path.stem), "line": str(data["line"]),
-            "base": path.parent, "fmax": fmax, "pantographs": pans,
-            "speeds": [float(v) for v in speeds], "interaction_range": rng,
-            "outputs": outputs}
+        return path.is_file()
+    except OSError:
+        return False
+
+
+def _design_extent(design) -> tuple[float, float]:
+    """The x range [m] a design's line covers (its sections cover every span)."""
+    xs = design.support_x
+    return float(xs[0]), float(xs[-1])
 
 
 def _overlap_range(line) -> tuple[float, float] | None:
