@@ -129,8 +129,12 @@ def parse_toml(text: str, src: str) -> TomlFile:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         at = _DECODE_AT.search(str(exc))
-        line = int(at.group(1)) if at else None
+        # "at end of document": the last line
+        line = int(at.group(1)) if at else max(text.count("\n") + (not text.endswith("\n")), 1)
         raise InputError(Problem(f"not valid TOML: {exc}", src, line)) from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise InputError(Problem(f"not valid TOML: {exc}", src, _line_of_long_number(text)))\
+            from None
     return TomlFile(data, src, key_lines(text))
 
 
@@ -159,7 +163,18 @@ def read_toml(path: str | Path, what: str = "file") -> TomlFile:
     return parse_toml(text, src)
 
 
+def _line_of_long_number(text: str) -> int | None:
+    """The line of the first run of over 4000 digits (what ``int()`` refuses)."""
+    m = re.search(r"\d{4000,}", text)
+    return text.count("\n", 0, m.start()) + 1 if m else None
+
+
 def finite_number(value) -> bool:
-    """True for an int or float (not a bool) that is finite."""
-    return (isinstance(value, int | float) and not isinstance(value, bool)
-            and math.isfinite(value))
+    """True for an int or float (not a bool) that is finite (an integer too large for a
+    float is not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False

@@ -87,13 +87,20 @@ def test_user_errors_exit_non_zero_with_one_line(tmp_path):
         assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
 
 
-def test_failed_stage_keeps_earlier_outputs(tmp_path):
+def test_failed_stage_keeps_earlier_outputs(tmp_path, monkeypatch):
     """A stage that fails stops the run with a clear message; earlier outputs stay."""
+    import converters.solve
+    from catenary_io.errors import SolverError
     from converters.run import StageFailed, run_project
 
+    def fails(*args, **kwargs):
+        raise SolverError("no convergence (forced by the test)")
+
+    # a valid project (a bad fmax is refused before any stage runs: test_design_file);
+    # the solver stage fails as a non-converging solve would
+    monkeypatch.setattr(converters.solve, "solve_line", fails)
     project = tmp_path / "p.toml"
-    # a valid line, but a band no solver can give (fmax <= 0): the solver stage fails
-    project.write_text('line = "en50318"\nfmax = -1\n')
+    project.write_text('line = "en50318"\n')
     with pytest.raises(StageFailed, match="stage 'solver' failed"):
         run_project(project, tmp_path / "out")
     assert (tmp_path / "out" / "model.json").stat().st_size > 0

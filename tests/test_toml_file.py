@@ -59,3 +59,15 @@ def test_unreadable_files_are_refused_with_their_name(tmp_path):
     bom = tmp_path / "bom.toml"
     bom.write_bytes("\ufeffa = 1\n".encode())
     assert read_toml(bom).data == {"a": 1}
+
+
+def test_what_tomllib_lets_escape_is_located():
+    from catenary_io.toml_file import finite_number
+
+    with pytest.raises(InputError) as exc:  # tomllib raises a bare ValueError for this
+        parse_toml("a = 1\nb = 1" + "9" * 5000 + "\n", "big.toml")
+    assert exc.value.line == 2
+    with pytest.raises(InputError) as exc:  # "at end of document": the last line
+        parse_toml('a = 1\nb = "x', "open.toml")
+    assert exc.value.line == 2
+    assert not finite_number(10**400) and not finite_number(True) and finite_number(2)
