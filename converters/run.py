@@ -24,6 +24,11 @@ A project file is TOML::
     interaction_range = [1000, 1400]   # where the rear pantograph runs [m]; or "overlap"
                                        # (the first overlap and a span either side)
     outputs = ["decks", "body", "interaction", "en50318", "report"]   # the default: all
+    max_coordinates = 2000     # the body as a chain of bodies of at most this many
+                               # coordinates each (a multibody code's cap); default: one body
+
+The reduction stage writes the body (or the chain) with its consumers' files: our HDF5,
+SID_FEM (SIMPACK) and MBDyn's ``.fem`` (and for a chain ``chain.json``).
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ from converters import signals
 log = logging.getLogger(__name__)
 DEFAULT_LINE = "laka"
 PROJECT_KEYS = ("name", "line", "fmax", "pantographs", "speeds", "interaction_range",
-                "outputs")
+                "outputs", "max_coordinates")
 # optional stages by the output they make (model, drawings and solver always run)
 OUTPUTS = {"body": "reduction", "decks": "decks", "interaction": "interaction",
            "en50318": "en50318", "report": "report"}
@@ -52,6 +57,7 @@ DEFAULT_SPEEDS = (200.0,)  # km/h: the Re200 example's design speed
 MAX_FMAX = 100.0  # Hz: pantograph models hold to 20-30 Hz, EN 50318 filters at 20 Hz
 MAX_SPEED = 600.0  # km/h: above any railway's (the record is 574.8 km/h)
 MAX_BEHIND = 1000.0  # m between pantographs: a train is at most about 400 m long
+MAX_CAP = 1_000_000  # coordinates per body: far above any multibody code's (FEMBS: 2 000)
 
 
 @dataclass
@@ -96,7 +102,8 @@ def read_project(path: str | Path | None) -> dict:
         return {"name": "default project (built-in La-Ka example)", "line": DEFAULT_LINE,
                 "base": Path.cwd(), "fmax": DEFAULT_FMAX,
                 "pantographs": list(DEFAULT_PANTOGRAPHS), "speeds": list(DEFAULT_SPEEDS),
-                "interaction_range": "overlap", "outputs": list(OUTPUTS)}
+                "interaction_range": "overlap", "outputs": list(OUTPUTS),
+                "max_coordinates": None}
     from catenary_io.design_file import read_toml_located
 
     path = Path(path)
@@ -128,7 +135,19 @@ class _ProjectCheck:
         line, extent = self._line()
         return {"name": name, "line": line, "base": self.base, "fmax": self._fmax(),
                 "pantographs": self._pantographs(), "speeds": self._speeds(),
-                "interaction_range": self._range(extent), "outputs": self._outputs()}
+                "interaction_range": self._range(extent), "outputs": self._outputs(),
+                "max_coordinates": self._cap()}
+
+    def _cap(self) -> int | None:
+        """The coordinate cap of a chain of bodies (None: one body)."""
+        cap = self.data.get("max_coordinates")
+        if cap is None:
+            return None
+        if isinstance(cap, bool) or not isinstance(cap, int) or not 10 <= cap <= MAX_CAP:
+            self.bad(f"expected a whole number of coordinates, 10 to {MAX_CAP}, got {cap!r}",
+                     "max_coordinates")
+            return None
+        return cap
 
     def _number(self, value, low: float, high: float, unit: str, *key) -> float | None:
         """``value`` as a float in (low, high], else None with a problem at ``key``."""
@@ -384,11 +403,23 @@ def run_project(project: str | Path | None, folder: Path) -> RunResult:
         from converters.reduce import reduce_line, summary
 
         solved = state["solved"]
-        body = reduce_line(solved.model, folder / "body" / "line_body.h5",
-                           fmax=settings["fmax"], static=solved.static, full_modes=solved.modes)
+        body_dir = folder / "body"
+        if settings.get("max_coordinates"):
+            from converters.chain import chain_summary, reduce_line_chain
+
+            chain = reduce_line_chain(solved.model, body_dir / "chain",
+                                      settings["max_coordinates"], fmax=settings["fmax"],
+                                      static=solved.static, full_modes=solved.modes,
+                                      sid=True, mbdyn=True)
+            state["reduction"] = {k: v for k, v in chain.checks.items()
+                                  if isinstance(v, int | float)}
+            return chain_summary(chain), sorted(str(p) for p in (body_dir / "chain").iterdir())
+        files = [body_dir / f"line_body{ext}" for ext in (".h5", ".sid", ".fem")]
+        body = reduce_line(solved.model, files[0], fmax=settings["fmax"], static=solved.static,
+                           full_modes=solved.modes, sid=files[1], mbdyn=files[2])
         state["reduction"] = {k: v for k, v in body.checks.items()
                               if isinstance(v, int | float)}
-        return summary(body), [str(folder / "body" / "line_body.h5")]
+        return summary(body), [str(f) for f in files]
 
     def deck_stage():
         from catenary_io.bdf import VARIANTS, DeckSettings, write_deck

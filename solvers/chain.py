@@ -23,6 +23,14 @@ Segments are packed left to right into pieces within the cap, and the cuts betwe
 are kept (the pieces of a section are then balanced: the same number of pieces, split
 where their bounds are most even).
 
+A cut is a static condensation: the constraint modes of its DOF are the interior's static
+response to their motion. Alone that costs accuracy near the band's top when pieces are
+short (EN 50318, 5 bodies of one or two spans: 2.1 % at 5 Hz with modes to 12.5 Hz), so
+each cut DOF also gets a residual vector, the interior's static response to the inertia
+of its constraint mode, ``K_ii^-1 (M_ii Psi + M_ib)`` less what the kept modes carry: the
+first term of the constraint mode's change with frequency (the same 5 bodies: see
+tests/test_chain.py). A cut DOF thus costs two coordinates in each body it bounds.
+
 Each piece is its own model (its elements, its nodes; the point masses, springs and
 constraints of a cut node belong to the piece on its left), tangent at the whole line's
 equilibrium, so the pieces' matrices add up to the line's exactly and the chain's mass is
@@ -208,8 +216,9 @@ def plan_pieces(model: Model, asm: Assembly, K: sp.spmatrix, M: sp.spmatrix, lam
                            M[free_local][:, free_local].tocsc()).count(lam)
             extra = np.isin(interior, local_dofs).sum() + np.isin(interior, attach_dofs).sum()
             inner.append(count + int(extra))
-            sizes.append(count + int(extra) + sum(len(cut_dof[j]) for j in (i - 1, i)
-                                                  if 0 <= j < len(cut_dof)))
+            # its cut DOF, each an interface coordinate and a residual vector
+            sizes.append(count + int(extra) + 2 * sum(len(cut_dof[j]) for j in (i - 1, i)
+                                                      if 0 <= j < len(cut_dof)))
         smallest = max(smallest, max(sizes))
         if max(sizes) > max_coordinates:
             continue  # reported below with the smallest cap possible
@@ -241,7 +250,7 @@ def _pack(inner: list[int], cut: list[int], cap: int) -> list[tuple[int, int, in
     def bound(a, b):
         released = sum(cut[a:b])  # cuts inside the group become interior
         ends = (cut[a - 1] if a > 0 else 0) + (cut[b] if b < n - 1 else 0)
-        return sum(inner[a:b + 1]) + 2 * released + ends
+        return sum(inner[a:b + 1]) + 2 * released + 2 * ends
 
     # fewest groups: greedy from the left; then balance with the same count by a
     # minimax dynamic programme over split points
@@ -387,7 +396,8 @@ def _reduce_piece(model, asm, u, piece: Piece, owner, index, lam, local, attach,
                            np.union1d(cut, mine_local), np.sqrt(lam) / (2 * np.pi),
                            node_ids=sub.nodes.ids.copy(), xyz=xyz, node_mass=node_mass,
                            groups=groups, tensions=tensions, K_G_parts=KG,
-                           attachment=mine_attach if len(mine_attach) else None)
+                           attachment=mine_attach if len(mine_attach) else None,
+                           interface_residual=cut if len(cut) else None)
 
 
 def chain_modes(chain: Chain, f_max: float) -> tuple[np.ndarray, np.ndarray]:

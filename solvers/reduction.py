@@ -274,7 +274,8 @@ def tension_groups(model: Model, asm: Assembly, u: np.ndarray, N: np.ndarray,
 
 def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_ids,
                     xyz=None, node_mass=None, groups=(), tensions=(), K_G_parts=(),
-                    attachment=None, t0: float | None = None, tension_scales=(),
+                    attachment=None, interface_residual=None, t0: float | None = None,
+                    tension_scales=(),
                     scale_band: float | None = None, samples=(),
                     droppers=None) -> ReducedBody:
     """Craig-Bampton of free-DOF matrices ``Kf``, ``Mf`` (sparse; row k is the global DOF
@@ -285,7 +286,11 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     tensions (same rows; :func:`solvers.regulated.regulated_samples`); their modes replace
     the rescaled ones, and their reduced matrices are kept, the droppers apart
     (``droppers``: the assembly, :func:`~solvers.regulated.dropper_rows` and the
-    :func:`~solvers.regulated.dropper_state` at ``T``)."""
+    :func:`~solvers.regulated.dropper_state` at ``T``). ``interface_residual``: interface
+    DOF (global numbering, among ``interface``) whose inertia on the interior gets a
+    residual vector each, ``K_ii^-1 (M_ii Psi + M_ib)`` less its part in the kept modes:
+    the first correction of their constraint modes with frequency (a chain's cuts: see
+    :mod:`solvers.chain`)."""
     t0 = time.perf_counter() if t0 is None else t0
     Kf, Mf = Kf.tocsc(), Mf.tocsc()
     where = np.full(int(free.max()) + 1 if len(free) else 0, -1)
@@ -333,7 +338,7 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
                                                          Mii[dofs][:, dofs] @ vecs)))
              for (dofs, _, vecs), a, b in zip(parts, ends[:-1], ends[1:], strict=True)]
     n_modes = len(lam)
-    R = np.zeros((len(interior), 0))
+    loads = []  # interior load vectors whose residual static responses join the basis
     if attachment is not None and len(attachment):
         att = np.asarray(attachment)
         a = where[att[att < len(where)]]
@@ -344,16 +349,28 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
         if len(a):
             E = np.zeros((len(interior), len(a)))
             E[a, np.arange(len(a))] = 1.0
-            R = lu.solve(E)
-            MR = Mii @ R
-            for dofs, _, vecs in parts:  # remove what the kept modes already carry
-                R[dofs] -= vecs @ (vecs.T @ MR[dofs])
-            # mass-orthonormal set (drop dependent vectors), orthogonal to the modes
-            G = R.T @ (Mii @ R)
-            w, V = np.linalg.eigh(0.5 * (G + G.T))
-            keep = w > 1e-10 * w.max()
-            R = R @ (V[:, keep] / np.sqrt(w[keep]))
-            lam = np.concatenate([lam, np.full(R.shape[1], np.nan)])
+            loads.append(E)
+    n_inertia = 0
+    if interface_residual is not None and len(interface_residual):
+        # the interface's inertia loads on the interior, M_ii Psi + M_ib, for the chosen
+        # interface DOF: their static responses are the first correction of the constraint
+        # modes with frequency (Psi(w) = Psi + w^2 K_ii^-1 (M_ii Psi + M_ib) + ...)
+        cols = np.where(np.isin(free[b], np.asarray(interface_residual)))[0]
+        if len(cols):
+            loads.append(Mii @ psi[:, cols] + Mf[interior][:, b[cols]].toarray())
+            n_inertia = len(cols)
+    R = np.zeros((len(interior), 0))
+    if loads:
+        R = lu.solve(np.hstack(loads))
+        MR = Mii @ R
+        for dofs, _, vecs in parts:  # remove what the kept modes already carry
+            R[dofs] -= vecs @ (vecs.T @ MR[dofs])
+        # mass-orthonormal set (drop dependent vectors), orthogonal to the modes
+        G = R.T @ (Mii @ R)
+        w, V = np.linalg.eigh(0.5 * (G + G.T))
+        keep = w > 1e-10 * w.max()
+        R = R @ (V[:, keep] / np.sqrt(w[keep]))
+        lam = np.concatenate([lam, np.full(R.shape[1], np.nan)])
     n_b, n_q = len(b), n_modes + R.shape[1]
     T = np.zeros((len(free), n_b + n_q))
     T[b, np.arange(n_b)] = 1.0
@@ -398,7 +415,9 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     modal = M_r[n_b:, n_b:]
     off = modal - np.diag(np.diag(modal))
     n_att = int(np.isnan(lam).sum())
-    checks = {"interface_dof": int(n_b), "modes": int(n_q - n_att), "attachment": n_att,
+    checks = {"interface_dof": int(n_b), "modes": int(n_q - n_att),
+              "attachment": n_att - min(n_inertia, n_att), "interface_residual":
+              min(n_inertia, n_att),
               "size": int(n_b + n_q),
               "full_free_dof": int(len(free)),
               "modal_mass_max_offdiagonal": float(np.abs(off).max()) if n_q > 1 else 0.0,

@@ -67,16 +67,25 @@ def test_joined_chain_reproduces_the_full_line():
     assert c["mass_error"] < 1e-12
 
 
-def test_more_cuts_cost_accuracy_near_fmax():
-    """Measured: 3 bodies 0.14 %, 5 bodies 0.70 % (mid-span cuts, modes to 2.5 fmax);
-    the single body 0.11 %. A cut is a static (Guyan) condensation of its DOF."""
+def test_cuts_cost_no_accuracy():
+    """A cut alone is a static condensation (measured without its residual vectors:
+    5 bodies 0.70 % at 10 Hz, 3 bodies 0.14 %, the single body 0.11 %); with them every
+    chain is as accurate as the single body of the same modes (measured 0.113 % for 2, 3
+    and 6 bodies)."""
     from solvers.chain import chain_checks
+    from solvers.reduction import craig_bampton, interface_dofs
 
-    model, static, asm, full, _, _ = line()
-    few = chain_checks(chain(400), model, asm, static, full, FMAX)["max_frequency_error"]
-    many = chain_checks(chain(150), model, asm, static, full, FMAX)["max_frequency_error"]
-    assert len(chain(150).bodies) > len(chain(400).bodies)
-    assert few < many < 0.02
+    model, static, asm, full, interface, attach = line()
+    single = craig_bampton(model, static, interface_dofs(model, interface, (2,)), 2.5 * FMAX,
+                           attachment=interface_dofs(model, attach, (2,)), assembly=asm)
+    f_full = full.frequencies[(full.frequencies > 0) & (full.frequencies < FMAX)]
+    f = single.frequencies()
+    err_single = np.max(np.abs(f[f > 0][:len(f_full)] / f_full - 1))
+    for cap in (150, 400):
+        ch = chain(cap)
+        assert ch.checks["cut_nodes"] >= 2
+        err = chain_checks(ch, model, asm, static, full, FMAX)["max_frequency_error"]
+        assert err < 1.2 * err_single + 1e-4, (cap, err, err_single)
 
 
 def test_a_cap_below_one_span_names_the_smallest_cap():
@@ -158,3 +167,22 @@ def test_chain_joined_in_exudyn():
     K, _ = ch.assemble()
     ours = row @ sla.spsolve(K.tocsc(), -1000.0 * row)
     assert abs(row @ q / ours - 1) < 1e-4
+
+
+def test_main_job_writes_the_chain_and_its_consumer_files(tmp_path):
+    from catenary_io.chain_file import read_chain
+    from converters.run import read_project, run_project
+
+    project = tmp_path / "p.toml"
+    project.write_text('line = "en50318"\nfmax = 5\nmax_coordinates = 120\noutputs = ["body"]\n')
+    run_project(project, tmp_path / "out")
+    folder = tmp_path / "out" / "body" / "chain"
+    chain_back = read_chain(folder)
+    assert len(chain_back.bodies) > 1 and max(b.size for b in chain_back.bodies) <= 120
+    for k in range(len(chain_back.bodies)):
+        for ext in ("h5", "sid", "fem"):
+            assert (folder / f"body_{k + 1:02d}.{ext}").stat().st_size > 0
+    assert chain_back.checks["chain_max_frequency_error"] < 5e-3
+    project.write_text('line = "en50318"\nmax_coordinates = 2.5\n')
+    with pytest.raises(InputError, match=r"p.toml:2: field 'max_coordinates'"):
+        read_project(project)
