@@ -44,6 +44,7 @@ import numpy as np
 
 from catenary_io import __version__
 from catenary_io.atomic import atomic_path
+from catenary_io.errors import FormatError, Problem
 
 FORMAT = "catenary-flexbody"
 VERSION = 2
@@ -85,59 +86,133 @@ def write_body(path: str | Path, body, model_name: str = "") -> Path:
 
 NDIM = {"free_dofs": 1, "interface_dofs": 1, "basis": 2, "M": 2, "K": 2, "K_E": 2, "K_G": 3,
         "tensions": 1, "fixed_interface_hz": 1}
+DROPPER_NDIM = {"C": 3, "EA": 1, "k_given": 1, "L0": 2, "length": 2, "N": 2, "axis": 3}
+SYMMETRY_RTOL = 1e-8  # of the largest entry: the projections are symmetric to rounding
 
 
 def read_body(path: str | Path):
     """Read a body file back into a :class:`solvers.reduction.ReducedBody`. A missing,
-    unreadable or misshapen dataset raises FormatError naming it."""
-    from catenary_io.errors import FormatError, Problem
-    from catenary_io.hdf5 import dataset, open_checked
+    unreadable, misshapen or non-finite dataset, arrays that disagree in size, DOF
+    numbers outside the nodes, a mass that is not symmetric positive definite or a
+    stiffness that is not symmetric raise FormatError naming the file and the dataset."""
+    from catenary_io.hdf5 import (
+        attribute,
+        attributes,
+        dataset,
+        group,
+        has,
+        ids,
+        open_checked,
+        text,
+    )
     from solvers.reduction import ReducedBody
 
     with open_checked(path, FORMAT, VERSION) as f:
-        data = {name: dataset(f, name, NDIM[name]) for name in ARRAYS}
-        try:
-            groups = tuple(g.decode() if isinstance(g, bytes) else str(g)
-                           for g in np.atleast_1d(f.attrs["groups"]))
-        except KeyError:
+        data = {name: dataset(f, name, NDIM[name], "i" if name.endswith("dofs") else "f")
+                for name in ARRAYS}
+        groups = attribute(f, "groups")
+        if groups is None:
             raise FormatError(Problem("attribute 'groups' (the tension groups) is missing",
-                                      str(path), field="groups")) from None
-        checks = dict(f["checks"].attrs) if "checks" in f else {}
-        ids = dataset(f, "nodes/ids", 1, "i")
-        xyz = dataset(f, "nodes/xyz", 2) if "nodes/xyz" in f else None
-        mass = dataset(f, "nodes/mass", 1) if "nodes/mass" in f else None
-        r = data["M"].shape[0]
-        n_free = data["basis"].shape[0]
-        problems = []
-        for name in ("M", "K", "K_E"):
-            if data[name].shape != (r, r):
-                problems.append(f"/{name} is {data[name].shape}, expected ({r}, {r})")
-        if data["basis"].shape[1] != r:
-            problems.append(f"/basis has {data['basis'].shape[1]} columns, /M {r}")
-        if len(data["free_dofs"]) != n_free:
-            problems.append(f"/free_dofs has {len(data['free_dofs'])} rows, /basis {n_free}")
-        if data["K_G"].shape[1:] != (r, r) or len(data["K_G"]) != len(data["tensions"]) \
-                or len(groups) != len(data["tensions"]):
-            problems.append(f"/K_G {data['K_G'].shape}, /tensions {data['tensions'].shape} "
-                            f"and {len(groups)} groups disagree")
-        if xyz is not None and (xyz.shape != (len(ids), 3) or mass is None
-                                or mass.shape != (len(ids),)):
-            problems.append("/nodes/xyz and /nodes/mass must have one row per /nodes/ids")
-        if len(data["free_dofs"]) and (data["free_dofs"].min() < 0
-                                       or data["free_dofs"].max() >= 6 * len(ids)):
-            problems.append("/free_dofs points past the nodes' DOF")
-        for name, value in data.items():
-            if not np.all(np.isfinite(value)):
-                problems.append(f"/{name} holds NaN or infinite values")
+                                      str(path), field="groups"))
+        groups = tuple(text(g) for g in np.atleast_1d(groups))
+        checks = attributes(group(f, "checks")) if has(f, "checks") else {}
+        node_ids = ids(f, "nodes/ids")
+        xyz = dataset(f, "nodes/xyz", 2) if has(f, "nodes/xyz") else None
+        mass = dataset(f, "nodes/mass", 1) if has(f, "nodes/mass") else None
+        problems = _body_problems(data, groups, node_ids, xyz, mass)
         if problems:
             raise FormatError(Problem("not a consistent body: " + "; ".join(problems),
                                       str(path)))
-        if "regulated" in f:
-            from solvers.regulated import Droppers
+        if has(f, "regulated"):
+            data.update(_regulated(f, data["M"].shape[0]))
+    return ReducedBody(node_ids, groups=groups, checks=checks, xyz=xyz, node_mass=mass, **data)
 
-            data.update(sample_scales=dataset(f, "regulated/scales", 1),
-                        K_samples=dataset(f, "regulated/K", 3),
-                        M_samples=dataset(f, "regulated/M", 3),
-                        droppers=Droppers(**{name: dataset(f, f"regulated/droppers/{name}")
-                                             for name in DROPPER_ARRAYS}))
-    return ReducedBody(ids, groups=groups, checks=checks, xyz=xyz, node_mass=mass, **data)
+
+def _asymmetric(a: np.ndarray) -> bool:
+    """True unless ``a`` (..., r, r) equals its transpose to SYMMETRY_RTOL."""
+    scale = float(np.abs(a).max()) if a.size else 0.0
+    return bool(np.abs(a - np.swapaxes(a, -1, -2)).max(initial=0.0) > SYMMETRY_RTOL * scale)
+
+
+def _positive_definite(a: np.ndarray) -> bool:
+    try:
+        np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _body_problems(data: dict, groups, node_ids, xyz, mass) -> list[str]:
+    """What makes the arrays of a body file inconsistent (the file's own sizes)."""
+    r = data["M"].shape[0]
+    n_free = data["basis"].shape[0]
+    free, interface = data["free_dofs"], data["interface_dofs"]
+    problems = []
+    for name in ("M", "K", "K_E"):
+        if data[name].shape != (r, r):
+            problems.append(f"/{name} is {data[name].shape}, expected ({r}, {r})")
+    if r == 0 or data["basis"].shape[1] != r:
+        problems.append(f"/basis has {data['basis'].shape[1]} columns, /M {r}")
+    if len(free) != n_free:
+        problems.append(f"/free_dofs has {len(free)} rows, /basis {n_free}")
+    if data["K_G"].shape[1:] != (r, r) or len(data["K_G"]) != len(data["tensions"]) \
+            or len(groups) != len(data["tensions"]):
+        problems.append(f"/K_G {data['K_G'].shape}, /tensions {data['tensions'].shape} "
+                        f"and {len(groups)} groups disagree")
+    if xyz is not None and (xyz.shape != (len(node_ids), 3) or mass is None
+                            or mass.shape != (len(node_ids),)):
+        problems.append("/nodes/xyz and /nodes/mass must have one row per /nodes/ids")
+    if len(free) and (free.min() < 0 or free.max() >= 6 * len(node_ids)):
+        problems.append("/free_dofs points past the nodes' DOF")
+    if len(np.unique(free)) != len(free) or len(np.unique(interface)) != len(interface):
+        problems.append("/free_dofs or /interface_dofs repeats a DOF")
+    if not np.all(np.isin(interface, free)) or len(interface) > r:
+        problems.append("/interface_dofs must be free DOF, at most one per reduced coordinate")
+    if problems:
+        return problems  # the checks below need the sizes right
+    for name in ("K", "K_E", "K_G"):
+        if _asymmetric(data[name]):
+            problems.append(f"/{name} is not symmetric")
+    if _asymmetric(data["M"]) or not _positive_definite(data["M"]):
+        problems.append("/M is not symmetric positive definite")
+    for name, value in (("tensions", data["tensions"]),
+                        ("fixed_interface_hz", data["fixed_interface_hz"]),
+                        ("nodes/mass", mass if mass is not None else np.zeros(0))):
+        if np.any(value < 0):
+            problems.append(f"/{name} holds a negative value")
+    return problems
+
+
+def _regulated(f, r: int) -> dict:
+    """The regulated samples (version 2), checked against the body's size ``r``."""
+    from catenary_io.hdf5 import dataset, refuse_unless
+    from solvers.regulated import Droppers
+
+    scales = dataset(f, "regulated/scales", 1)
+    refuse_unless(f, np.all(scales > 0) and np.all(np.diff(scales) > 0)
+                  and np.any(scales == 1.0), "regulated/scales",
+                  "must be ascending positive scales with 1 among them")
+    s = len(scales)
+    K, M = dataset(f, "regulated/K", 3), dataset(f, "regulated/M", 3)
+    for name, value in (("K", K), ("M", M)):
+        refuse_unless(f, value.shape == (s, r, r), f"regulated/{name}",
+                      f"is {value.shape}, expected ({s}, {r}, {r})")
+        refuse_unless(f, not _asymmetric(value), f"regulated/{name}", "is not symmetric")
+    refuse_unless(f, all(_positive_definite(m) for m in M), "regulated/M",
+                  "holds a mass that is not positive definite")
+    drop = {name: dataset(f, f"regulated/droppers/{name}", DROPPER_NDIM[name],
+                          finite="nan" if name == "k_given" else True)
+            for name in DROPPER_ARRAYS}
+    d = len(drop["EA"])
+    want = {"C": (d, 3, r), "EA": (d,), "k_given": (d,), "L0": (s, d), "length": (s, d),
+            "N": (s, d), "axis": (s, d, 3)}
+    for name, shape in want.items():
+        refuse_unless(f, drop[name].shape == shape, f"regulated/droppers/{name}",
+                      f"is {drop[name].shape}, expected {shape}")
+    for name in ("EA", "L0", "length"):
+        refuse_unless(f, np.all(drop[name] > 0), f"regulated/droppers/{name}",
+                      "holds a value not above 0")
+    refuse_unless(f, np.all(np.isnan(drop["k_given"]) | (drop["k_given"] > 0)),
+                  "regulated/droppers/k_given", "holds a stiffness not above 0")
+    return {"sample_scales": scales, "K_samples": K, "M_samples": M,
+            "droppers": Droppers(**drop)}

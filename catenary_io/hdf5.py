@@ -39,7 +39,7 @@ import numpy as np
 
 from catenary_io import __version__
 from catenary_io.atomic import atomic_path
-from catenary_io.errors import FormatError, Problem
+from catenary_io.errors import FormatError, InputError, Problem
 from catenary_io.results import Increment, ModesResult, StaticResult
 
 FORMAT = "catenary-results"
@@ -103,56 +103,270 @@ def write_results(path: str | Path, model=None, static: StaticResult | None = No
     return Path(path)
 
 
-def open_checked(path: str | Path, fmt: str, version: int):
-    """Open an HDF5 file of our format ``fmt`` for reading; wrong files raise FormatError."""
+# ------------------------------------------------------------------ reading, checked
+# A damaged file must give a FormatError naming the file and what in it is wrong, never
+# an h5py traceback, a hang or an array the size of the machine's memory.
+H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError,
+             OverflowError, UnicodeDecodeError, MemoryError, SystemError)
+MAX_ARRAY_BYTES_VARIABLE = "CATENARY_MAX_ARRAY_BYTES"
+DEFAULT_MAX_ARRAY_BYTES = 4 * 2**30  # one dataset read into memory
+
+
+def max_array_bytes() -> int:
+    """The read budget per dataset: ``$CATENARY_MAX_ARRAY_BYTES`` or 4 GiB."""
+    import os
+
+    raw = os.environ.get(MAX_ARRAY_BYTES_VARIABLE, "")
+    try:
+        return int(float(raw)) if raw.strip() else DEFAULT_MAX_ARRAY_BYTES
+    except ValueError:
+        raise InputError(Problem(f"{MAX_ARRAY_BYTES_VARIABLE}={raw!r} is not a number of "
+                                 "bytes", field=MAX_ARRAY_BYTES_VARIABLE)) from None
+
+
+def _hangs_in_global_heap(path: Path) -> int | None:
+    """Offset of a global heap collection (where HDF5 keeps variable-length strings, such
+    as our attributes) that the HDF5 1.14 library would decode forever, else None.
+
+    ``H5HG__cache_heap_deserialize`` walks a collection object by object and moves on by
+    the object's size; a free-space object (index 0) of size 0 never moves it on. The
+    walk here is the library's (sizes of lengths from the superblock), on every
+    collection signature in the file: a collection HDF5 never reads costs nothing."""
+    import mmap
+
+    if path.stat().st_size < 64:
+        return None  # not an HDF5 file: h5py refuses it
+    with open(path, "rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+        sig = mm.find(b"\x89HDF\r\n\x1a\n")
+        if sig < 0:
+            return None
+        version = mm[sig + 8]
+        lengths = mm[sig + 14] if version < 2 else mm[sig + 10]
+        if lengths not in (2, 4, 8):
+            return None  # h5py refuses the superblock
+        start = mm.find(b"GCOL")
+        while start >= 0:
+            if _heap_walk_stalls(mm, start, lengths):
+                return start
+            start = mm.find(b"GCOL", start + 4)
+    return None
+
+
+def _heap_walk_stalls(mm, start: int, lengths: int) -> bool:
+    size = int.from_bytes(mm[start + 8:start + 8 + lengths], "little")
+    end = start + size
+    if size < 8 + lengths or end > len(mm):
+        return False  # HDF5 refuses it (or cannot read it) before walking
+    pos, header = start + 8 + lengths, 8 + lengths
+    while pos < end:
+        if pos + header > end:
+            return False  # the tail is free space
+        index = int.from_bytes(mm[pos:pos + 2], "little")
+        obj = int.from_bytes(mm[pos + 8:pos + 8 + lengths], "little")
+        need = header + -(-obj // 8) * 8 if index else obj
+        if need == 0 or need >= 2**63:  # stays put (or wraps the library's pointer)
+            return True
+        pos += need
+    return False
+
+
+def _open(path: Path):
+    """The HDF5 file at ``path``, open for reading (after the global heap check)."""
     import h5py
 
+    if not path.is_file():
+        raise InputError(Problem("file not found", str(path)))
+    offset = _hangs_in_global_heap(path)
+    if offset is not None:
+        raise FormatError(Problem(f"damaged HDF5 file: the global heap at byte {offset} (its "
+                                  "variable-length strings) holds an object of size 0",
+                                  str(path)))
+    try:
+        return h5py.File(path, "r")
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"not an HDF5 file ({_short(exc)})", str(path))) from None
+
+
+def file_format(path: str | Path) -> str:
+    """The ``format`` attribute of an HDF5 file ('' when it has none)."""
+    with _open(Path(path)) as f:
+        return text(attribute(f, "format", ""))
+
+
+def open_checked(path: str | Path, fmt: str, version: int):
+    """Open an HDF5 file of our format ``fmt`` for reading; wrong files raise FormatError."""
     path = Path(path)
+    f = _open(path)
     try:
-        f = h5py.File(path, "r")
-    except (OSError, ValueError) as exc:
-        raise FormatError(Problem(f"not an HDF5 file ({exc})", str(path))) from None
-    found = f.attrs.get("format")
-    if isinstance(found, bytes):
-        found = found.decode(errors="replace")
-    if found != fmt:
+        found = text(attribute(f, "format", ""))
+        if found != fmt:
+            raise FormatError(Problem(f"not a {fmt} file (format attribute {found!r})",
+                                      str(path)))
+        raw = attribute(f, "version", 0)
+        try:
+            found_version = int(raw)
+        except (TypeError, ValueError, OverflowError):
+            raise FormatError(Problem(f"schema version {raw!r} is not a number", str(path),
+                                      field="version")) from None
+        if found_version > version or found_version < 1:
+            raise FormatError(Problem(f"schema version {found_version}: this reader reads 1 "
+                                      f"to {version}", str(path), field="version"))
+    except BaseException:
         f.close()
-        raise FormatError(Problem(f"not a {fmt} file (format attribute {found!r})", str(path)))
-    raw = f.attrs.get("version", 0)
-    try:
-        found_version = int(raw)
-    except (TypeError, ValueError):
-        f.close()
-        raise FormatError(Problem(f"schema version {raw!r} is not a number", str(path),
-                                  field="version")) from None
-    if found_version > version:
-        f.close()
-        raise FormatError(Problem(f"schema version {found_version} is newer than this reader "
-                                  f"({version})", str(path)))
+        raise
     return f
 
 
-def dataset(f, name: str, ndim: int | None = None, kind: str | None = None):
-    """The array of dataset ``name`` of an open file, or a FormatError naming the file and
-    the dataset when it is missing, unreadable (a damaged compressed chunk) or not of the
-    expected number of dimensions / kind ('f' real, 'i' integer, 'b' bool, 'S' text)."""
-    where = str(f.filename)
-    if name not in f:
-        raise FormatError(Problem(f"dataset '/{name}' is missing", where, field=name))
+def _short(exc: BaseException) -> str:
+    first = (str(exc).strip().splitlines() or [""])[0]
+    return f"{type(exc).__name__}: {first[:120]}"
+
+
+def attribute(obj, name: str, default=None):
+    """Attribute ``name`` of an open file, group or dataset (``default`` when absent); an
+    unreadable one raises FormatError naming the file and the attribute."""
+    import h5py
+
+    where = str(obj.file.filename)
     try:
-        value = f[name][()]
-    except (OSError, ValueError, TypeError, KeyError) as exc:
-        raise FormatError(Problem(f"dataset '/{name}' cannot be read ({exc})", where,
-                                  field=name)) from None
-    value = np.asarray(value)
+        if name not in obj.attrs:
+            return default
+        kind = h5py.h5a.open(obj.id, name.encode()).get_type().get_class()
+        if not _plain(kind):
+            raise FormatError(Problem(f"attribute '{name}' of '{obj.name}' is of HDF5 type "
+                                      f"class {kind}, not text or numbers", where, field=name))
+        value = obj.attrs[name]
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"attribute '{name}' of '{obj.name}' cannot be read "
+                                  f"({_short(exc)})", where, field=name)) from None
+    if isinstance(value, np.ndarray) and value.dtype.kind == "O":
+        value = np.array([v.decode(errors="replace") if isinstance(v, bytes) else v
+                          for v in value.ravel()], dtype=object).reshape(value.shape)
+    return value
+
+
+def number_attribute(obj, name: str, *, minimum: float | None = None) -> float:
+    """A finite number attribute (at least ``minimum``), or FormatError naming it."""
+    value = attribute(obj, name)
+    try:
+        number = float(np.asarray(value).reshape(()))
+    except (TypeError, ValueError):
+        number = float("nan")
+    if not np.isfinite(number) or (minimum is not None and number < minimum):
+        bound = "" if minimum is None else f" not below {minimum:g}"
+        raise FormatError(Problem(f"attribute '{name}' of '{obj.name}' is {value!r}, expected "
+                                  f"a finite number{bound}", str(obj.file.filename),
+                                  field=name))
+    return number
+
+
+def text(value) -> str:
+    """An attribute or dataset element as text."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    return value.decode(errors="replace") if isinstance(value, bytes) else str(value)
+
+
+def has(f, name: str) -> bool:
+    """Whether ``name`` exists in the open file (a damaged index raises FormatError)."""
+    try:
+        return name in f
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"'/{name}' cannot be looked up ({_short(exc)})",
+                                  str(f.filename), field=name)) from None
+
+
+def group(f, name: str):
+    """Group ``name`` of an open file, or FormatError when it is not a readable group."""
+    import h5py
+
+    try:
+        g = f[name]
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"group '/{name}' cannot be read ({_short(exc)})",
+                                  str(f.filename), field=name)) from None
+    if not isinstance(g, h5py.Group):
+        raise FormatError(Problem(f"'/{name}' is not a group", str(f.filename), field=name))
+    return g
+
+
+def members(f, name: str) -> list[str]:
+    """The names in group ``name`` (sorted), or FormatError naming it."""
+    g = group(f, name)
+    try:
+        return sorted(g.keys())
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"group '/{name}' cannot be listed ({_short(exc)})",
+                                  str(f.filename), field=name)) from None
+
+
+def attributes(obj) -> dict:
+    """Every attribute of a file, group or dataset, each read as :func:`attribute`."""
+    try:
+        names = list(obj.attrs.keys())
+    except H5_ERRORS as exc:
+        raise FormatError(Problem(f"the attributes of '{obj.name}' cannot be listed "
+                                  f"({_short(exc)})", str(obj.file.filename))) from None
+    return {k: attribute(obj, k) for k in names}
+
+
+def _plain(kind: int) -> bool:
+    """Whether an HDF5 type class is one our files hold (numbers, text, h5py's bools): the
+    only ones read. HDF5 1.14 crashes (SIGSEGV) converting a damaged variable-length
+    sequence, which one flipped bit in a string attribute's type makes of it."""
+    import h5py
+
+    return kind in (h5py.h5t.INTEGER, h5py.h5t.FLOAT, h5py.h5t.STRING, h5py.h5t.ENUM)
+
+
+KINDS = {"f": "fiu", "i": "iu", "b": "bui", "S": "SOU"}
+WHAT = {"f": "numbers", "i": "integers", "b": "flags", "S": "text"}
+
+
+def dataset(f, name: str, ndim: int | None = None, kind: str | None = None,
+            finite: bool | str = True):
+    """The array of dataset ``name`` of an open file, or a FormatError naming the file and
+    the dataset when it is missing, unreadable (a damaged compressed chunk), larger than
+    the read budget (:func:`max_array_bytes`), not of the expected number of dimensions /
+    kind ('f' real, 'i' integer, 'b' bool, 'S' text) or, for numbers, not finite
+    (``finite='nan'``: NaN allowed, infinities not; False: no check)."""
+    import h5py
+
+    where = str(f.filename)
+
+    def refuse(message: str):
+        return FormatError(Problem(f"dataset '/{name}' {message}", where, field=name))
+
+    if not has(f, name):
+        raise refuse("is missing")
+    try:
+        ds = f[name]
+        if not isinstance(ds, h5py.Dataset):
+            raise refuse("is not a dataset")
+        shape, dtype = ds.shape, ds.dtype
+        if not _plain(ds.id.get_type().get_class()):
+            raise refuse(f"is of HDF5 type class {ds.id.get_type().get_class()}, not text or "
+                         "numbers")
+        if shape is None:
+            raise refuse("has no shape (an empty dataspace)")
+        size = int(np.prod(shape, dtype=object)) * max(dtype.itemsize, 1)
+        budget = max_array_bytes()
+        if size > budget:
+            raise refuse(f"holds {shape} x {dtype.itemsize} bytes = {size:.3g} bytes, over "
+                         f"the read budget of {budget:.3g} bytes (raise it with "
+                         f"{MAX_ARRAY_BYTES_VARIABLE})")
+        value = np.asarray(ds[()])
+    except H5_ERRORS as exc:
+        raise refuse(f"cannot be read ({_short(exc)})") from None
     if ndim is not None and value.ndim != ndim:
-        raise FormatError(Problem(f"dataset '/{name}' has {value.ndim} dimensions, expected "
-                                  f"{ndim}", where, field=name))
-    kinds = {"f": "fiu", "i": "iu", "b": "bui", "S": "SOU"}
-    if kind is not None and value.dtype.kind not in kinds[kind]:
-        what = {"f": "numbers", "i": "integers", "b": "flags", "S": "text"}[kind]
-        raise FormatError(Problem(f"dataset '/{name}' holds {value.dtype}, expected {what}",
-                                  where, field=name))
+        raise refuse(f"has {value.ndim} dimensions, expected {ndim}")
+    if kind is not None and value.dtype.kind not in KINDS[kind]:
+        raise refuse(f"holds {value.dtype}, expected {WHAT[kind]}")
+    if finite and value.dtype.kind in "fc":
+        bad = np.isinf(value) if finite == "nan" else ~np.isfinite(value)
+        if bad.any():
+            at = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise refuse(f"holds {value[at]} at {at}, expected finite numbers")
     return value
 
 
@@ -163,60 +377,111 @@ def _same_length(f, names: list[str], arrays: list[np.ndarray], axis: list[int])
             f"/{n} {v}" for n, v in sizes.items()), str(f.filename)))
 
 
+def refuse_unless(f, ok, name: str, message: str) -> None:
+    """FormatError naming the file and dataset ``name`` unless ``ok``."""
+    if not ok:
+        raise FormatError(Problem(f"dataset '/{name}' {message}", str(f.filename), field=name))
+
+
+def ids(f, name: str) -> np.ndarray:
+    """A dataset of entity ids: integers, each once, all positive."""
+    value = dataset(f, name, 1, "i")
+    unique, counts = np.unique(value, return_counts=True)
+    refuse_unless(f, not len(value) or unique[0] > 0, name, f"holds the id {unique[:1]}, "
+                  "expected positive ids")
+    refuse_unless(f, np.all(counts == 1), name, f"repeats the id {unique[counts > 1][:1]}")
+    return value
+
+
 def read_results(path: str | Path) -> dict:
-    """Read a results file: ``{'static': StaticResult, 'modes': ModesResult, ...}``.
-    A missing, unreadable or misshapen dataset raises FormatError naming it."""
+    """Read a results file: ``{'title', 'static': StaticResult, 'modes': ModesResult,
+    'formfinding': {...}}`` (those present). A missing, unreadable, misshapen or non-finite
+    dataset, or datasets that disagree in size, raise FormatError naming the file and
+    the dataset."""
     with open_checked(path, FORMAT, VERSION) as f:
-        out: dict = {"title": str(f.attrs.get("title", ""))}
-        if "static" in f:
-            def d(name, ndim, kind="f"):
-                return dataset(f, f"static/{name}", ndim, kind)
+        out: dict = {"title": text(attribute(f, "title", ""))}
+        if has(f, "static"):
+            out["static"] = _read_static(f)
+        if has(f, "modes"):
+            out["modes"] = _read_modes(f)
+        if has(f, "formfinding"):
+            out["formfinding"] = _read_formfinding(f)
+    return out
 
-            inc, res = d("increment", 1, "i"), d("residual", 1)
-            lf, ok = d("increment_load_factor", 1), d("increment_converged", 1, "b")
-            ids, u = d("node_ids", 1, "i"), d("displacements", 3)
-            steps, eids, force = d("load_factors", 1), d("element_ids", 1, "i"), \
-                d("axial_force", 2)
-            _same_length(f, ["static/increment", "static/residual"], [inc, res], [0, 0])
-            _same_length(f, ["static/increment_load_factor", "static/increment_converged"],
-                         [lf, ok], [0, 0])
-            _same_length(f, ["static/node_ids", "static/displacements"], [ids, u], [0, 1])
-            _same_length(f, ["static/load_factors", "static/displacements"], [steps, u], [0, 0])
-            if force.size:
-                _same_length(f, ["static/element_ids", "static/axial_force"], [eids, force],
-                             [0, 1])
-            if u.shape[-1] != 6:
-                raise FormatError(Problem("dataset '/static/displacements' needs 6 components "
-                                          "per node", str(path), field="static/displacements"))
-            history = tuple(
-                Increment(float(x), int((inc == k).sum()), bool(c), tuple(res[inc == k]))
-                for k, (x, c) in enumerate(zip(lf, ok, strict=True)))
-            out["static"] = StaticResult(
-                node_ids=ids, displacements=u, load_factors=steps, element_ids=eids,
-                axial_force=force, history=history,
-                axial_stress=d("axial_stress", 2) if "axial_stress" in f["static"]
-                else np.zeros((0, 0)))
-        if "modes" in f:
-            def d(name, ndim, kind="f"):
-                return dataset(f, f"modes/{name}", ndim, kind)
 
-            ids, lam, shapes = d("node_ids", 1, "i"), d("eigenvalues", 1), d("shapes", 3)
-            gm, part, eff = d("generalized_mass", 1), d("participation", 2), \
-                d("effective_mass", 2)
-            _same_length(f, ["modes/eigenvalues", "modes/shapes", "modes/generalized_mass",
-                             "modes/participation", "modes/effective_mass"],
-                         [lam, shapes, gm, part, eff], [0, 0, 0, 0, 0])
-            _same_length(f, ["modes/node_ids", "modes/shapes"], [ids, shapes], [0, 1])
-            if shapes.shape[-1] != 6:
-                raise FormatError(Problem("dataset '/modes/shapes' needs 6 components per "
-                                          "node", str(path), field="modes/shapes"))
-            out["modes"] = ModesResult(node_ids=ids, eigenvalues=lam, shapes=shapes,
-                                       generalized_mass=gm, participation=part,
-                                       effective_mass=eff)
-        if "formfinding" in f:
-            g = f["formfinding"]
-            out["formfinding"] = {**dict(g.attrs), **{k: dataset(f, f"formfinding/{k}")
-                                                      for k in g}}
+def _read_static(f) -> StaticResult:
+    def d(name, ndim, kind="f", finite=True):
+        return dataset(f, f"static/{name}", ndim, kind, finite)
+
+    inc, res = d("increment", 1, "i"), d("residual", 1, finite=False)
+    lf, ok = d("increment_load_factor", 1), d("increment_converged", 1, "b")
+    node_ids, u = ids(f, "static/node_ids"), d("displacements", 3)
+    steps, eids, force = d("load_factors", 1), ids(f, "static/element_ids"), d("axial_force", 2)
+    stress = d("axial_stress", 2, finite="nan") if has(f, "static/axial_stress") \
+        else np.zeros((0, 0))
+    _same_length(f, ["static/increment", "static/residual"], [inc, res], [0, 0])
+    _same_length(f, ["static/increment_load_factor", "static/increment_converged"],
+                 [lf, ok], [0, 0])
+    _same_length(f, ["static/node_ids", "static/displacements"], [node_ids, u], [0, 1])
+    _same_length(f, ["static/load_factors", "static/displacements"], [steps, u], [0, 0])
+    refuse_unless(f, u.shape[0] >= 1 and u.shape[2] == 6, "static/displacements",
+                  f"is {u.shape}, expected (load steps >= 1, nodes, 6)")
+    refuse_unless(f, not force.size or force.shape == (len(steps), len(eids)),
+                  "static/axial_force", f"is {force.shape}, expected (load steps "
+                  f"{len(steps)}, elements {len(eids)})")
+    refuse_unless(f, not stress.size or stress.shape == force.shape, "static/axial_stress",
+                  f"is {stress.shape}, /static/axial_force {force.shape}")
+    refuse_unless(f, not np.any(np.isnan(res)) and not np.any(res < 0), "static/residual",
+                  "holds NaN or a negative load error")
+    refuse_unless(f, not len(inc) or (inc.min() >= 0 and inc.max() < len(lf)
+                                      and np.all(np.diff(inc) >= 0)), "static/increment",
+                  f"must count up from 0 to below {len(lf)} increments")
+    per = np.bincount(inc, minlength=len(lf)) if len(inc) else np.zeros(len(lf), int)
+    starts = np.concatenate([[0], np.cumsum(per)])
+    history = tuple(Increment(float(x), int(per[k]), bool(c),
+                              tuple(float(r) for r in res[starts[k]:starts[k + 1]]))
+                    for k, (x, c) in enumerate(zip(lf, ok, strict=True)))
+    return StaticResult(node_ids=node_ids, displacements=u, load_factors=steps,
+                        element_ids=eids, axial_force=force, history=history,
+                        axial_stress=stress)
+
+
+def _read_modes(f) -> ModesResult:
+    def d(name, ndim):
+        return dataset(f, f"modes/{name}", ndim, "f")
+
+    node_ids, lam, shapes = ids(f, "modes/node_ids"), d("eigenvalues", 1), d("shapes", 3)
+    gm, part, eff = d("generalized_mass", 1), d("participation", 2), d("effective_mass", 2)
+    _same_length(f, ["modes/eigenvalues", "modes/shapes", "modes/generalized_mass",
+                     "modes/participation", "modes/effective_mass"],
+                 [lam, shapes, gm, part, eff], [0, 0, 0, 0, 0])
+    _same_length(f, ["modes/node_ids", "modes/shapes"], [node_ids, shapes], [0, 1])
+    refuse_unless(f, shapes.shape[2] == 6, "modes/shapes", f"is {shapes.shape}, expected "
+                  "(modes, nodes, 6)")
+    for name, value in (("participation", part), ("effective_mass", eff)):
+        refuse_unless(f, value.shape[1] == 6, f"modes/{name}", f"is {value.shape}, expected "
+                      "(modes, 6)")
+    refuse_unless(f, np.all(gm > 0), "modes/generalized_mass", "holds a mass not above 0")
+    refuse_unless(f, np.all(eff >= 0), "modes/effective_mass", "holds a negative mass")
+    return ModesResult(node_ids=node_ids, eigenvalues=lam, shapes=shapes, generalized_mass=gm,
+                       participation=part, effective_mass=eff)
+
+
+FORMFINDING_ATTRS = ("max_deviation_m", "rms_deviation_m", "initial_max_deviation_m")
+
+
+def _read_formfinding(f) -> dict:
+    g = group(f, "formfinding")
+    out = {k: number_attribute(g, k, minimum=0.0) for k in FORMFINDING_ATTRS}
+    for k in ("dropper_force", "dropper_length", "dropper_inclination"):
+        out[k] = dataset(f, f"formfinding/{k}", 1, "f")
+    out["dropper_name"] = dataset(f, "formfinding/dropper_name", 1, "S")
+    _same_length(f, [f"formfinding/{k}" for k in ("dropper_force", "dropper_length",
+                                                   "dropper_inclination", "dropper_name")],
+                 [out["dropper_force"], out["dropper_length"], out["dropper_inclination"],
+                  out["dropper_name"]], [0, 0, 0, 0])
+    refuse_unless(f, np.all(out["dropper_length"] > 0), "formfinding/dropper_length",
+                  "holds a length not above 0")
     return out
 
 
@@ -268,24 +533,36 @@ def write_interaction(path: str | Path, result, stats, filtered) -> Path:
     return Path(path)
 
 
+PANTOGRAPH_ARRAYS = ("x", "force", "force_filtered", "head", "contacts")
+
+
 def read_interaction(path: str | Path) -> dict:
     """An interaction file as plain arrays: ``{'attrs', 'time', 'pantographs': [...],
-    'supports': {...}}``."""
+    'supports': {...}}``. A missing, unreadable, non-finite or misshapen dataset, a time
+    that does not increase or a contact count that is not a whole number raise
+    FormatError naming the file and the dataset."""
     with open_checked(path, INTERACTION_FORMAT, INTERACTION_VERSION) as f:
-        if "pantographs" not in f or not all(k.isdigit() for k in f["pantographs"]):
+        pan_keys = members(f, "pantographs") if has(f, "pantographs") else []
+        if not pan_keys or not all(k.isdigit() for k in pan_keys):
             raise FormatError(Problem("group '/pantographs/<k>' is missing or misnamed",
                                       str(path), field="pantographs"))
         time = dataset(f, "time", 1)
+        refuse_unless(f, len(time) and np.all(np.diff(time) > 0), "time",
+                      "must hold increasing times")
         pans = []
-        for k in sorted(f["pantographs"], key=int):
-            g = f["pantographs"][k]
-            arrays = {name: dataset(f, f"pantographs/{k}/{name}", 1) for name in g}
+        for k in sorted(pan_keys, key=int):
+            arrays = {name: dataset(f, f"pantographs/{k}/{name}", 1)
+                      for name in PANTOGRAPH_ARRAYS}
             _same_length(f, ["time"] + [f"pantographs/{k}/{n}" for n in arrays],
                          [time, *arrays.values()], [0] * (len(arrays) + 1))
-            pans.append({**arrays, "attrs": dict(g.attrs)})
+            contacts = arrays["contacts"]
+            refuse_unless(f, np.all(contacts >= 0) and np.all(contacts == np.round(contacts)),
+                          f"pantographs/{k}/contacts", "must hold whole numbers >= 0")
+            pans.append({**arrays, "attrs": attributes(group(f, f"pantographs/{k}"))})
         names = dataset(f, "supports/name", 1, "S")
-        uplift = dataset(f, "supports/uplift", 2)
-        return {"attrs": dict(f.attrs), "time": time, "pantographs": pans,
-                "supports": {"x": dataset(f, "supports/x", 1), "uplift": uplift,
-                             "name": [n.decode(errors="replace") if isinstance(n, bytes)
-                                      else str(n) for n in names]}}
+        x, uplift = dataset(f, "supports/x", 1), dataset(f, "supports/uplift", 2)
+        _same_length(f, ["supports/x", "supports/name", "supports/uplift"],
+                     [x, names, uplift], [0, 0, 1])
+        _same_length(f, ["time", "supports/uplift"], [time, uplift], [0, 0])
+        return {"attrs": attributes(f), "time": time, "pantographs": pans,
+                "supports": {"x": x, "uplift": uplift, "name": [text(n) for n in names]}}
