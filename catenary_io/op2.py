@@ -128,11 +128,58 @@ def read_op2(path: str | Path) -> Op2Results:
     except Exception as exc:  # a file that parsed into inconsistent tables
         raise FormatError(Problem(f"inconsistent OP2 tables ({type(exc).__name__}: "
                                   f"{str(exc)[:120]})", str(path))) from None
+    problems = _problems(out)
+    if problems:
+        raise FormatError([Problem(p, str(path)) for p in problems])
     if not out.statics and not out.modes and not out.matrices:
         raise FormatError(Problem("no displacement, eigenvector or matrix table in this OP2 "
                                   f"file (tables: {', '.join(out.tables) or 'none'})",
                                   str(path)))
     return out
+
+
+def _problems(out: Op2Results) -> list[str]:
+    """What makes the tables read unusable: sizes that disagree, repeated or non-positive
+    ids, numbers that are not finite (an axial stress may be NaN: none in the file)."""
+    problems: list[str] = []
+    for sub, s in out.statics.items():
+        if _node_table(problems, f"displacements of subcase {sub}", s.displacements,
+                       s.node_ids, s.load_factors, "load factors"):
+            if s.axial_force.size:
+                _ids(problems, f"forces of subcase {sub}: the element ids", s.element_ids)
+                _finite(problems, f"forces of subcase {sub}", s.axial_force)
+            if s.axial_stress.size:
+                _finite(problems, f"stresses of subcase {sub}", s.axial_stress, nan_ok=True)
+    for sub, m in out.modes.items():
+        _node_table(problems, f"eigenvectors of subcase {sub}", m.shapes, m.node_ids,
+                    m.eigenvalues, "eigenvalues")
+    for name, matrix in out.matrices.items():
+        _finite(problems, f"matrix {name}", np.asarray(matrix.data))
+    return problems
+
+
+def _node_table(problems: list, where: str, data, node_ids, per_row, what: str) -> bool:
+    """Check a (rows, nodes, 6) table with its node ids and one ``what`` per row."""
+    rows, n = data.shape[:2]
+    if data.shape[2:] != (6,) or len(node_ids) != n or per_row.shape != (rows,):
+        problems.append(f"{where}: {data.shape} for {len(node_ids)} nodes and "
+                        f"{len(per_row)} {what}")
+        return False
+    _ids(problems, f"{where}: the node ids", node_ids)
+    _finite(problems, where, data)
+    _finite(problems, f"{where}: the {what}", per_row)
+    return True
+
+
+def _ids(problems: list, where: str, ids) -> None:
+    if len(ids) and (ids.min() < 1 or len(np.unique(ids)) != len(ids)):
+        problems.append(f"{where} repeat an id or hold one below 1")
+
+
+def _finite(problems: list, where: str, a, nan_ok: bool = False) -> None:
+    bad = np.isinf(a) if nan_ok else ~np.isfinite(a)
+    if np.any(bad):
+        problems.append(f"{where} holds {a[bad].ravel()[0]}, not a finite number")
 
 
 def _line_element_tables(tables) -> dict:
