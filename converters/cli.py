@@ -20,8 +20,34 @@ from catenary_io.errors import CatenaryError
 log = logging.getLogger("catenary")
 
 
+def json_text(data) -> str:
+    """``data`` as JSON (RFC 8259, which has no NaN or Infinity): a number that is not
+    finite becomes null, and ``non_finite`` (added at the top) lists where, as JSON
+    pointers, with what it was ("nan", "inf", "-inf"), so a reader knows the null is not
+    a missing value. Numpy scalars and arrays become numbers and lists."""
+    found: dict[str, str] = {}
+
+    def clean(value, where: str):
+        if isinstance(value, np.ndarray | np.generic):
+            value = value.tolist()
+        if isinstance(value, dict):
+            return {k: clean(v, f"{where}/{str(k).replace('~', '~0').replace('/', '~1')}")
+                    for k, v in value.items()}
+        if isinstance(value, list | tuple):
+            return [clean(v, f"{where}/{i}") for i, v in enumerate(value)]
+        if isinstance(value, float) and not np.isfinite(value):
+            found[where or "/"] = str(value)
+            return None
+        return value
+
+    out = clean(data, "")
+    if found and isinstance(out, dict):
+        out["non_finite"] = found
+    return json.dumps(out, indent=2, default=str, allow_nan=False)
+
+
 def _echo_json(data) -> None:
-    click.echo(json.dumps(data, indent=2, default=float))
+    click.echo(json_text(data))
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -44,8 +70,7 @@ def info(file: str, as_json: bool) -> None:
         from converters.results_info import format_results_info, results_info
 
         data = results_info(file)
-        click.echo(json.dumps(data, indent=2, default=float) if as_json
-                   else format_results_info(data))
+        click.echo(json_text(data) if as_json else format_results_info(data))
         return
     from catenary_io.formats import read_model
     from catenary_io.summary import format_summary, summarize

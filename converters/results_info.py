@@ -1,4 +1,6 @@
-"""What a result file holds: tables, subcases, load steps, modes, matrices."""
+"""What a result file holds: tables, subcases, load steps, modes, matrices; of a reduced
+body (HDF5 ``catenary-flexbody``) its size, tension groups and frequencies; of an
+interaction run its pantographs and statistics."""
 
 from __future__ import annotations
 
@@ -21,8 +23,14 @@ def results_info(path: str | Path) -> dict:
         statics, modes, matrices = r.statics, r.modes, r.matrices
         out = {"file": str(path), "format": "OP2", "tables": r.tables, "fatal": r.fatal}
     else:
-        from catenary_io.hdf5 import read_results
+        from catenary_io.flexbody import FORMAT as BODY
+        from catenary_io.hdf5 import INTERACTION_FORMAT, file_format, read_results
 
+        fmt = file_format(path)
+        if fmt == BODY:
+            return body_info(path)
+        if fmt == INTERACTION_FORMAT:
+            return interaction_info(path)
         r = read_results(path)
         statics = {1: r["static"]} if "static" in r else {}
         modes = {2: r["modes"]} if "modes" in r else {}
@@ -31,7 +39,7 @@ def results_info(path: str | Path) -> dict:
     out["static"] = [{"subcase": k, "nodes": int(len(v.node_ids)),
                       "load_steps": int(v.displacements.shape[0]),
                       "load_factors": v.load_factors.tolist(),
-                      "max_abs_uz_m": float(np.abs(v.final[:, 2]).max())}
+                      "max_abs_uz_m": float(np.abs(v.final[:, 2]).max(initial=0.0))}
                      for k, v in sorted(statics.items())]
     out["modes"] = [{"subcase": k, "modes": len(v), "frequencies_hz": v.frequencies.tolist()}
                     for k, v in sorted(modes.items())]
@@ -42,10 +50,65 @@ def results_info(path: str | Path) -> dict:
     return out
 
 
+def body_info(path: Path) -> dict:
+    """A reduced body: its coordinates, tension groups and free-interface frequencies."""
+    from catenary_io.flexbody import read_body
+
+    b = read_body(path)
+    f = b.frequencies()
+    return {"file": str(path), "format": "HDF5 catenary-flexbody",
+            "body": {"coordinates": int(b.size), "interface_dof": int(len(b.interface_dofs)),
+                     "modes": int(b.size - len(b.interface_dofs)),
+                     "nodes": int(len(b.node_ids)), "free_dof": int(len(b.free_dofs)),
+                     "groups": list(b.groups), "tensions_n": b.tensions.tolist(),
+                     "frequencies_hz": f.tolist(),
+                     "fixed_interface_hz": b.fixed_interface_hz.tolist(),
+                     "regulated_scales": None if b.sample_scales is None
+                     else b.sample_scales.tolist()},
+            "static": [], "modes": [], "matrices": []}
+
+
+def interaction_info(path: Path) -> dict:
+    """An interaction run: speed, time span, and per pantograph its statistics."""
+    from catenary_io.hdf5 import read_interaction
+
+    r = read_interaction(path)
+    stats = [{k: v.item() if isinstance(v, np.generic) else v for k, v in p["attrs"].items()}
+             for p in r["pantographs"]]
+    return {"file": str(path), "format": "HDF5 catenary-interaction",
+            "interaction": {"speed_kmh": r["attrs"].get("speed_kmh"),
+                            "time_s": [float(r["time"][0]), float(r["time"][-1])],
+                            "steps": int(len(r["time"])), "supports": len(r["supports"]["x"]),
+                            "pantographs": stats},
+            "static": [], "modes": [], "matrices": []}
+
+
 def format_results_info(d: dict) -> str:
     lines = [f"file        {d['file']} ({d['format']})"]
     if d.get("fatal"):
         lines.append("warning     the file ends with a Nastran FATAL marker")
+    if "body" in d:
+        b = d["body"]
+        f = [x for x in b["frequencies_hz"] if x > 0]
+        groups = ", ".join(f"{g} {t / 1e3:.4g} kN" for g, t in zip(b["groups"], b["tensions_n"],
+                                                                   strict=True))
+        lines.append(f"body        {b['interface_dof']} interface DOF + {b['modes']} modes = "
+                     f"{b['coordinates']} coordinates ({b['free_dof']} free DOF of "
+                     f"{b['nodes']} nodes)")
+        lines.append(f"tensions    {groups or 'none'}")
+        if f:
+            lines.append(f"frequencies free interface {f[0]:.4g} to {f[-1]:.4g} Hz")
+        if b["regulated_scales"]:
+            s = b["regulated_scales"]
+            lines.append(f"regulated   {len(s)} tension scales {s[0]:g} to {s[-1]:g}")
+    if "interaction" in d:
+        r = d["interaction"]
+        lines.append(f"interaction {r['speed_kmh']} km/h, {r['steps']} steps, t = "
+                     f"{r['time_s'][0]:g} to {r['time_s'][1]:g} s, {r['supports']} supports")
+        for p in r["pantographs"]:
+            mean, std = p.get("mean", float("nan")), p.get("std", float("nan"))
+            lines.append(f"pantograph  {p.get('name', '?')}: mean {mean:.1f} N, sigma "
+                         f"{std:.1f} N")
     for s in d["static"]:
         lf = s["load_factors"]
         lines.append(f"static      subcase {s['subcase']}: {s['load_steps']} load step(s) "
