@@ -40,7 +40,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from catenary_io.errors import ConvergenceError, InputError, Problem, SolverError
-from catenary_io.pantograph import MAX_MASSES, RANGES, Pantograph, is_finite_number
+from catenary_io.pantograph import (
+    FREQUENCY_RANGE_HZ,
+    MAGNITUDE_RANGE,
+    MAX_MASSES,
+    RANGES,
+    Pantograph,
+    is_finite_number,
+)
 
 
 @dataclass(frozen=True)
@@ -453,6 +460,7 @@ def _fit_data(frequency, measured, n_masses, max_points, where) -> tuple[np.ndar
         raise InputError(Problem(f"the number of masses is {n_masses!r}: an integer 1.."
                                  f"{MAX_MASSES}", where, field="n_masses"))
     need = max(3, math.ceil(1.5 * n_masses) + 1)
+    (f_low, f_high), (h_low, h_high) = FREQUENCY_RANGE_HZ, MAGNITUDE_RANGE
     problems = []
     if f.ndim != 1 or h.shape != f.shape:
         problems.append(f"frequencies {f.shape} and values {h.shape}: need two 1-D arrays of "
@@ -462,11 +470,11 @@ def _fit_data(frequency, measured, n_masses, max_points, where) -> tuple[np.ndar
                         f"parameters, two equations per frequency) needs at least {need}"
                         if len(f) < need else f"{len(f)} frequencies: over the fit's budget "
                         f"of {max_points} (resample, or raise max_points)")
-    elif not (np.all(np.isfinite(f)) and np.all(f > 0) and len(np.unique(f)) == len(f)):
-        problems.append("frequencies must be finite, above 0 Hz and each given once")
-    elif not (np.all(np.isfinite(h)) and np.all(np.abs(h) > 0)):
-        problems.append("measured values must be finite and not zero (the error is relative "
-                        "to |H|)")
+    elif not (np.all((f >= f_low) & (f <= f_high)) and len(np.unique(f)) == len(f)):
+        problems.append(f"frequencies must lie within {f_low:g}-{f_high:g} Hz, each given once")
+    elif not np.all((np.abs(h) >= h_low) & (np.abs(h) <= h_high)):
+        problems.append(f"measured values must be finite, of magnitude {h_low:g}-{h_high:g} "
+                        "N/m (the error is relative to |H|: not zero)")
     if problems:
         raise InputError([Problem(m, where) for m in problems])
     return f, h
@@ -550,6 +558,9 @@ def _fit_from(f, h, guess, contact, bounds, budget: _Budget, where) -> _Start:
         budget.spend()
         x = np.exp(logx)
         J = _response_jacobian(x, w, contact)[1] * x[None, :] / scale[:, None]
+        if not np.all(np.isfinite(J)):
+            raise SolverError("the fit's derivatives are not finite (parameters "
+                              f"{np.array2string(x, precision=4)})")
         return np.vstack([J.real, J.imag])
 
     try:

@@ -29,8 +29,9 @@ from catenary_io.pantograph import read_pantograph, read_transfer_csv, write_tra
 from solvers.pantograph import fit, frequency_response
 from tests.fuzz import CASES, FUZZ, byte_mutation, text_mutation
 
-#: the fit is slower than a reader: this many cases run in about 60 s here (2 shared cores)
-FIT_CASES = max(min(CASES, 600), 1)
+#: the fit is slower than a reader: this many mutated CSVs (and a quarter as many damaged
+#: arrays, each reaching the fit) run in about 50 s (and 30 s) on 2 cores shared by others
+FIT_CASES = max(min(CASES, 500), 1)
 #: phrases of the problems that concern a whole file rather than one of its lines
 WHOLE_FILE = ("missing", "empty", "at least")
 
@@ -224,3 +225,40 @@ def test_fit_on_mutated_transfer_functions(starts, tmp_path, data):
         check_refusal(exc, path)
         return
     check_fit(r, 2)
+
+
+ODD = [0.0, -0.0, 1e-300, -1e-300, 1e300, -1e300, math.nan, math.inf, -math.inf, 1e-6, 1e13,
+       -1.0, 1e6]
+
+
+@settings(FUZZ, max_examples=max(FIT_CASES // 4, 1))
+@given(data=st.data())
+def test_fit_on_damaged_arrays(data):
+    """The fit called with arrays (no reader in between): values replaced, scaled or cut;
+    its own checks must refuse what it cannot fit, naming the source. A budget of 600
+    evaluations (a fifth of the default) keeps each case short and reaches the
+    ConvergenceError more often."""
+    f, h = FREQUENCY.copy(), closed_form_en50318(FREQUENCY)
+    for _ in range(data.draw(st.integers(1, 4))):
+        if not len(f):
+            break
+        i = data.draw(st.integers(0, len(f) - 1))
+        kind = data.draw(st.sampled_from(["f", "real", "imag", "scale", "cut"]))
+        value = data.draw(st.sampled_from(ODD) | st.floats(-1e6, 1e6))
+        if kind == "f":
+            f[i] = value
+        elif kind in ("real", "imag"):
+            h[i] = complex(value, h[i].imag) if kind == "real" else complex(h[i].real, value)
+        elif kind == "scale":
+            with np.errstate(all="ignore"):
+                h = h * (value if np.isfinite(value) and value != 0 else 1e9)
+        else:
+            f, h = f[:i], h[:i]
+    n = data.draw(st.integers(1, 3))
+    try:
+        with np.errstate(all="ignore"):
+            r = fit(f, h, n, source="arrays", max_evaluations=600)
+    except CatenaryError as exc:
+        assert "arrays" in str(exc), str(exc)
+        return
+    check_fit(r, n)

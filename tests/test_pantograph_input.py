@@ -308,7 +308,9 @@ def test_fit_data_are_checked():
     for f, values, part in ((F[:3], h[:3], "needs at least 4"),
                             (F, np.where(F > 1, h, 0), "not zero"),
                             (F, np.where(F > 1, h, np.nan), "finite"),
+                            (F, np.where(F > 1, h, 1e-300j), r"of magnitude 1e-06-1e\+13 N/m"),
                             (np.r_[F[:-1], F[0]], h, "each given once"),
+                            (np.r_[F[:-1], 1e5], h, "within 0.001-10000 Hz"),
                             (F, h[:-1], "1-D arrays of one length")):
         with pytest.raises(InputError, match=part) as err:
             fit(f, values, 2, source="m.csv")
