@@ -31,7 +31,9 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import math
 import re
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +42,7 @@ import numpy as np
 
 from catenary_io import deck_topology
 from catenary_io.bdf import SEED_NLPARM, DeckSettings
-from catenary_io.errors import FormatError, InputError, Problem
+from catenary_io.errors import FormatError, InputError, ModelError, Problem
 from catenary_io.library import Conductor
 from catenary_io.model import (
     Constraints,
@@ -78,25 +80,126 @@ class DeckModel:
     restart_of: Path | None = None
 
 
-def scan_cards(path: Path, seen: set | None = None) -> dict[str, tuple[int, str, int]]:
-    """Bulk cards by name: (count, first file, first line); follows INCLUDE."""
-    seen = seen or set()
-    path = path.resolve()
-    if path in seen:
-        return {}
-    seen.add(path)
-    out: dict[str, list] = {}
+@dataclass
+class DeckIndex:
+    """Where each card of a deck (and its INCLUDEs) starts, to name the line of a problem.
+
+    ``cards``: bulk card name -> [count, first file, first line]; ``starts``: card name ->
+    [(file, line), ...] of each such card; ``text``: file -> its lines (the fields are
+    read from them only to place a problem); ``case``: case control and executive
+    lines [(file, line, text)]; ``bulk``: (file, line) of BEGIN BULK; ``end``: (file,
+    last line) of the deck."""
+
+    cards: dict = field(default_factory=dict)
+    starts: dict = field(default_factory=dict)
+    text: dict = field(default_factory=dict)  # file -> its lines
+    case: list = field(default_factory=list)
+    bulk: tuple | None = None
+    end: tuple = ("", 0)
+
+    def where(self, card: str, ident=None, nth: int = 0, second=None
+              ) -> tuple[str | None, int | None]:
+        """(file, line) of card ``card`` with first field ``ident`` (and second field
+        ``second``; its ``nth`` occurrence, the last when there are fewer), else of the
+        first ``card``."""
+        places = self.starts.get(card.upper(), [])
+        if ident is not None:
+            def fields(place):
+                return [_field_key(f) for f in _fields(self.text[place[0]][place[1] - 1])]
+
+            hits = [p for p in places if fields(p)[0] == _field_key(ident)]
+            if second is not None:
+                hits = [p for p in hits if fields(p)[1] == _field_key(second)] or hits
+            if not hits and str(ident).strip():  # the id as written, mangled or not
+                hits = [p for p in places if str(ident).strip() in self.text[p[0]][p[1] - 1]]
+            if hits:
+                return hits[min(nth, len(hits) - 1)]
+        return places[0] if places else (None, None)
+
+    def case_line(self, pattern: str) -> tuple[str | None, int | None]:
+        """(file, line) of the first executive/case control line matching ``pattern``."""
+        rx = re.compile(pattern, re.IGNORECASE)
+        for file, number, text in self.case:
+            if rx.match(text):
+                return file, number
+        return None, None
+
+    def problem(self, message: str, card: str, ident=None, *, field: str | None = None,
+                entity: str | None = None, nth: int = 0, second=None) -> Problem:
+        file, line = self.where(card, ident, nth, second)
+        return Problem(message, file or self.end[0], line, field=field or card, entity=entity)
+
+    def add(self, other: DeckIndex) -> None:
+        for k, v in other.cards.items():
+            if k in self.cards:
+                self.cards[k][0] += v[0]
+            else:
+                self.cards[k] = list(v)
+        for k, v in other.starts.items():
+            self.starts.setdefault(k, []).extend(v)
+        self.text.update(other.text)
+
+
+def _field_key(value) -> str:
+    text = str(value).strip().upper()
     try:
-        text = path.read_text(errors="replace")
-    except FileNotFoundError:
-        raise InputError(Problem("file not found", str(path))) from None
+        return str(int(text))
+    except ValueError:
+        return text
+
+
+def _fields(line: str) -> tuple[str, str]:
+    """The card's first two fields as written (small, large or free field)."""
+    if "," in line[:9]:
+        parts = line.split(",") + ["", ""]
+        return parts[1], parts[2]
+    if line[:8].rstrip().endswith("*"):
+        return line[8:24], line[24:40]
+    return line[8:16], line[16:24]
+
+
+def _decoded(path: Path, raw: bytes) -> str:
+    """The deck as text; bytes that are not UTF-8 (pyNastran's encoding) are refused at
+    their line."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise InputError(Problem(f"byte 0x{raw[exc.start]:02x} at column {column} is not "
+                                 "UTF-8 text (a deck is ASCII text)", str(path), line)) from None
+
+
+def index_deck(path: Path, seen: set | None = None, included_at: tuple | None = None
+               ) -> DeckIndex:
+    """Every card's start line, following INCLUDE (see :class:`DeckIndex`)."""
+    seen = seen if seen is not None else set()
+    out = DeckIndex()
+    if path.resolve() in seen:
+        return out
+    seen.add(path.resolve())
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        file, line = included_at or (str(path), None)
+        what = "INCLUDE file" if included_at else "file"
+        raise InputError(Problem(f"{what} {path} cannot be read ({exc.strerror or exc})",
+                                 file, line, field="INCLUDE" if included_at else None)
+                         ) from None
+    text = _decoded(path, raw)
+    lines = text.splitlines()
+    out.end = (str(path), len(lines))
+    out.text[str(path)] = lines
     bulk = "BEGIN BULK" not in text.upper()
-    for number, raw in enumerate(text.splitlines(), start=1):
-        line = raw.rstrip()
+    for number, raw_line in enumerate(lines, start=1):
+        line = raw_line.rstrip()
         upper = line.upper()
         if not bulk:
             if upper.strip().startswith("BEGIN") and "BULK" in upper:
                 bulk = True
+                out.bulk = (str(path), number)
+            elif line.strip() and not line.lstrip().startswith("$"):
+                out.case.append((str(path), number, line.strip()))
             continue
         if not line or line.startswith("$") or line[0] in " +*,":
             continue
@@ -105,31 +208,41 @@ def scan_cards(path: Path, seen: set | None = None) -> dict[str, tuple[int, str,
             continue
         name = m.group(1).upper()
         if name == "INCLUDE":
-            inc = line.split(None, 1)[1].strip().strip("'\"") if " " in line else ""
-            for k, v in scan_cards(path.parent / inc, seen).items():
-                if k in out:
-                    out[k][0] += v[0]
-                else:
-                    out[k] = list(v)
-        entry = out.setdefault(name, [0, str(path), number])
+            inc = line[len(m.group(0)) - 1:].strip().strip("'\"")
+            if not inc:
+                raise InputError(Problem("INCLUDE names no file", str(path), number,
+                                         field="INCLUDE"))
+            out.add(index_deck(path.parent / inc, seen, (str(path), number)))
+        entry = out.cards.setdefault(name, [0, str(path), number])
         entry[0] += 1
-    return {k: tuple(v) for k, v in out.items()}
+        out.starts.setdefault(name, []).append((str(path), number))
+    return out
+
+
+def scan_cards(path: Path) -> dict[str, tuple[int, str, int]]:
+    """Bulk cards by name: (count, first file, first line); follows INCLUDE."""
+    return {k: tuple(v) for k, v in index_deck(path).cards.items()}
 
 
 def read_deck(path: str | Path, strict: bool = False) -> DeckModel:
     """Read a Nastran deck into a :class:`Model` (see the module docstring).
 
     Unsupported cards are listed in ``unsupported`` (name -> count, file, first line) and
-    logged; with ``strict`` they are an error. Malformed cards raise :class:`InputError`
-    naming file, line and card.
+    logged; with ``strict`` they are an error. Malformed cards, numbers that are not
+    finite, values outside their physical range (E, areas, densities, lengths) and
+    selections of sets the deck lacks raise :class:`InputError` naming file, line and
+    card.
     """
     path = Path(path)
     if not path.is_file():
         raise InputError(Problem("file not found", str(path)))
-    cards = scan_cards(path)
-    if not cards:
-        raise FormatError(Problem("no bulk data cards found (not a Nastran deck?)", str(path)))
-    unsupported = {k: v for k, v in cards.items() if k not in SUPPORTED}
+    ix = index_deck(path)
+    if not ix.cards:
+        where = (f"after BEGIN BULK (line {ix.bulk[1]})" if ix.bulk else
+                 "and no BEGIN BULK")
+        raise FormatError(Problem(f"no bulk data card {where} up to the end of the file (not "
+                                  "a Nastran deck, or cut short?)", str(path), ix.end[1]))
+    unsupported = {k: tuple(v) for k, v in ix.cards.items() if k not in SUPPORTED}
     if unsupported:
         msg = "; ".join(f"{k} x{v[0]} (first at {v[1]}:{v[2]})" for k, v in
                         sorted(unsupported.items()))
@@ -138,35 +251,37 @@ def read_deck(path: str | Path, strict: bool = False) -> DeckModel:
             raise InputError(Problem(f"unsupported card {name} ({count} of them): {msg}", file,
                                      line, field=name))
         log.warning("unsupported cards ignored: %s", msg)
-    bdf = _parse(path)
-    settings = _settings(bdf)
-    cold = _restart_source(bdf, path)
+    bdf = _parse(path, ix)
+    _check_finite(bdf, ix)
+    settings = _settings(bdf, ix)
+    cold = _restart_source(bdf, path, ix)
     if cold is not None:
         base = read_deck(cold, strict)
         return DeckModel(base.model, settings, unsupported, bdf.sol, base.notes, cold)
     notes: list[str] = []
-    model = _to_model(bdf, path, notes)
+    model = _to_model(bdf, path, ix, notes)
     for note in notes:
         log.warning("%s: %s", path.name, note)
     return DeckModel(model, settings, unsupported, bdf.sol, notes)
 
 
-def _parse(path: Path):
+def _parse(path: Path, ix: DeckIndex):
     from pyNastran.bdf.bdf import BDF
 
     from catenary_io.bdf import _quiet_log
 
     bdf = BDF(debug=False, log=_quiet_log())
+    printed = io.StringIO()
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # pyNastran prints on bad cards
-            bdf.read_bdf(str(path), xref=False, punch="BEGIN BULK" not in
-                         path.read_text(errors="replace").upper(), validate=True)
+        with contextlib.redirect_stdout(printed), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pyNastran prints and warns on bad cards
+            bdf.read_bdf(str(path), xref=False, punch=ix.bulk is None, validate=True)
     except Exception as exc:  # pyNastran raises many kinds on malformed cards
-        raise InputError(_locate(path, exc)) from None
+        raise InputError(_locate(ix, exc, printed.getvalue())) from None
     return bdf
 
 
-def _restart_source(bdf, path: Path) -> Path | None:
+def _restart_source(bdf, path: Path, ix: DeckIndex) -> Path | None:
     """The cold-start deck of a restart deck (FMS RESTART + ASSIGN of its MASTER)."""
     lines = [ln.strip() for ln in list(getattr(bdf, "system_command_lines", []))
              + list(bdf.executive_control_lines) if not ln.strip().startswith("$")]
@@ -180,36 +295,116 @@ def _restart_source(bdf, path: Path) -> Path | None:
         a = re.match(r"ASSI\w*\s+(\w+)\s*=\s*'([^']+)'", ln, re.IGNORECASE)
         if a and a.group(1).upper() == logical:
             master = a.group(2)
+    file, line = ix.case_line(r"RESTART")
     if master is None:
         raise InputError(Problem(f"restart deck: no ASSIGN of the database '{logical}' it "
-                                 "restarts from", str(path)))
+                                 "restarts from", file or str(path), line, field="RESTART"))
     stem = Path(master).name.rsplit(".", 1)[0]
     for suffix in (".bdf", ".dat", ".nas", ".BDF", ".DAT"):
         for cand in (path.parent / (stem + suffix), path.parent / (stem.lower() + suffix)):
             if cand.is_file() and cand.resolve() != path.resolve():
                 return cand
+    file, line = ix.case_line(r"ASSI\w*\s+" + re.escape(logical))
     raise InputError(Problem(f"restart deck: Nastran takes the model from the database "
                              f"'{master}'; its cold-start deck ({stem}.bdf) is not beside it",
-                             str(path)))
+                             file or str(path), line, field="ASSIGN"))
 
 
-def _locate(path: Path, exc: Exception) -> Problem:
-    """Name the card and line of a pyNastran parse error where its message allows."""
+_PRINTED_CARD = re.compile(r"^([A-Z][A-Z0-9]*)\*?[ ,]+([-+]?\d+)", re.MULTILINE)
+
+
+def _locate(ix: DeckIndex, exc: Exception, printed: str = "") -> Problem:
+    """Name the card, line and field of a pyNastran parse error from its message: the
+    card as pyNastran shows it (``card=['GRID', '7', ...]``, or printed, as a duplicate's
+    old and new card, or in what it printed: ``problem adding [...]``), its id, and the
+    field number."""
     text = str(exc)
-    card = None
-    m = re.search(r"card=\[?'?([A-Z][A-Z0-9]*)", text) or re.search(r"\b([A-Z][A-Z0-9]{2,})\b",
-                                                                     text)
-    if m:
-        card = m.group(1)
-    line = None
-    if card:
-        for number, raw in enumerate(path.read_text(errors="replace").splitlines(), 1):
-            if raw.upper().startswith(card):
-                line = number
-                break
+    card = ident = None
+    shown = r"\[\s*'([A-Za-z][A-Za-z0-9]*)\*?'\s*,\s*'?\s*([^',\]]*)"
+    m = re.search("card=" + shown, text) or re.search("problem adding " + shown, printed)
+    nth = 0
+    cards = [c for c in _PRINTED_CARD.findall(text) if c[0] in ix.cards]
+    failing = _failing_card(exc)
+    if len(cards) > 1:  # a duplicate: pyNastran prints the old card, then the new one
+        (card, ident), nth = cards[-1], len(cards) - 1
+    elif failing is not None:
+        card, ident = failing
+    elif m:
+        card, ident = m.group(1).upper(), m.group(2)
+    elif cards:
+        card, ident = cards[0]
+    number = re.search(r"\(field #(\d+)\)", text)
     first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
-    return Problem(f"malformed deck ({type(exc).__name__}: {first[:160]})", str(path), line,
-                   field=card)
+    message = f"malformed deck ({type(exc).__name__}: {first[:160]})"
+    quoted = [c for c in ix.case if c[2].upper() in text.upper()]
+    if card is None and quoted:  # a case control line pyNastran quotes (the longest)
+        file, line, _ = max(quoted, key=lambda c: len(c[2]))
+        return Problem(message, file, line)
+    if card is None:
+        named = [w for w in re.findall(r"\b([A-Z][A-Z0-9]{2,})\b", text) if w in ix.cards]
+        if not named:
+            return Problem(message, ix.end[0], None)
+        card = named[0]
+    file, line = ix.where(card, ident, nth)
+    field_name = f"{card} field {number.group(1)}" if number else card
+    return Problem(message, file or ix.end[0], line, field=field_name)
+
+
+_IDS = ("eid", "nid", "pid", "mid", "sid", "nlparm_id", "lid", "conid", "tid")
+
+
+def _failing_card(exc: Exception) -> tuple[str, str] | None:
+    """(name, first field) of the card pyNastran was adding or validating when it raised
+    (its ``card_obj``, or the card object whose method raised, in the traceback)."""
+    tb, found = exc.__traceback__, None
+    while tb is not None:
+        local = tb.tb_frame.f_locals
+        obj, card = local.get("card_obj"), local.get("self")
+        if obj is not None and hasattr(obj, "field"):
+            try:
+                found = (str(obj.field(0)), str(obj.field(1)))
+            except Exception:  # a card too short to have an id
+                found = (str(obj.field(0)), None)
+        elif isinstance(getattr(card, "type", None), str) and \
+                any(isinstance(getattr(card, k, None), int) for k in _IDS):
+            found = (card.type, str(next(getattr(card, k) for k in _IDS
+                                         if isinstance(getattr(card, k, None), int))))
+        tb = tb.tb_next
+    if found is None:
+        return None
+    name = re.match(r"\s*([A-Za-z][A-Za-z0-9]*)", found[0])
+    return (name.group(1).upper(), found[1]) if name else None
+
+
+def _check_finite(bdf, ix: DeckIndex) -> None:
+    """Every number pyNastran read must be finite: it reads 'inf', 'nan' and 1.E+400 as
+    floats, which Nastran does not."""
+    problems = []
+    for card in _all_cards(bdf):
+        try:
+            fields = card.raw_fields()
+        except Exception:  # a card pyNastran cannot print back: not ours to judge
+            continue
+        for k, value in enumerate(fields):
+            if isinstance(value, float) and not math.isfinite(value):
+                problems.append(ix.problem(f"{value} is not a finite number", card.type,
+                                           fields[1] if len(fields) > 1 else None,
+                                           field=f"{card.type} field {k + 1}"))
+                break
+        if len(problems) >= 5:
+            break
+    if problems:
+        raise InputError(problems)
+
+
+def _all_cards(bdf):
+    for group in (bdf.nodes, bdf.elements, bdf.properties, bdf.materials, bdf.masses,
+                  bdf.tempds, bdf.nlparms, bdf.methods, bdf.params,
+                  getattr(bdf, "MATS1", {}), getattr(bdf, "tables", {})):
+        yield from group.values()
+    for group in (bdf.loads, bdf.load_combinations, bdf.spcs, bdf.spcadds):
+        for cards in group.values():
+            yield from cards
 
 
 # ------------------------------------------------------------------ analysis selection
@@ -221,17 +416,22 @@ class _Analysis:
     spc: int | None
     nonlinear: bool
     has_case_control: bool
-    source: str = ""
+    ix: DeckIndex
+
+    def case_problem(self, message: str, key: str) -> Problem:
+        """A problem at the case control line selecting ``key`` (LOAD, SPC, TEMP...)."""
+        file, line = self.ix.case_line(rf"{key}\w*\s*(\(|=)")
+        return Problem(message, file or self.ix.end[0], line, field=key)
 
 
-def _analysis(bdf, path: Path, notes: list[str]) -> _Analysis:
+def _analysis(bdf, ix: DeckIndex, notes: list[str]) -> _Analysis:
     """The static subcase's selections (the first subcase with a LOAD)."""
     cc = bdf.case_control_deck
     nonlinear = (bdf.sol or 0) in NONLINEAR_SOLS
     if cc is None or not cc.subcases:
         notes.append("no case control: every load set is applied and no temperature set "
                      "(no thermal strain)")
-        return _Analysis(None, None, None, None, nonlinear, False, str(path))
+        return _Analysis(None, None, None, None, nonlinear, False, ix)
     subs = [cc.subcases[k] for k in sorted(cc.subcases) if k > 0] or [cc.subcases[0]]
     chosen = next((s for s in subs if "LOAD" in s.params), subs[0])
 
@@ -245,7 +445,7 @@ def _analysis(bdf, path: Path, notes: list[str]) -> _Analysis:
             notes.append("TEMPERATURE(BOTH) (or a bare TEMPERATURE) in SOL 106 is a fatal "
                          "error in MSC Nastran (QRG TEMPERATURE remark 7): use TEMPERATURE(LOAD)")
     return _Analysis(value("LOAD"), temp_load, value("TEMPERATURE(INITIAL)"), value("SPC"),
-                     nonlinear, True, str(path))
+                     nonlinear, True, ix)
 
 
 def _selected_loads(bdf, an: _Analysis) -> list[tuple[object, float]]:
@@ -255,8 +455,8 @@ def _selected_loads(bdf, an: _Analysis) -> list[tuple[object, float]]:
     if an.load is None:
         return []
     if an.load not in bdf.load_combinations and an.load not in bdf.loads:
-        raise InputError(Problem(f"the case control selects LOAD = {an.load}, which is not in "
-                                 "the deck", an.source, field="LOAD"))
+        raise InputError(an.case_problem(f"the case control selects LOAD = {an.load}, which "
+                                         "is not in the deck", "LOAD"))
     out = []
     if an.load in bdf.load_combinations:
         for combo in bdf.load_combinations[an.load]:
@@ -268,7 +468,7 @@ def _selected_loads(bdf, an: _Analysis) -> list[tuple[object, float]]:
 
 
 def _element_temperatures(bdf, sid: int | None, eids: np.ndarray, grid_ids: np.ndarray,
-                          where: str, path: Path) -> np.ndarray | None:
+                          where: str, an: _Analysis) -> np.ndarray | None:
     """Temperature of each element in set ``sid`` (TEMPRB, else the mean of its grids'
     TEMP or the set's TEMPD); None when no set is selected."""
     if sid is None:
@@ -284,8 +484,8 @@ def _element_temperatures(bdf, sid: int | None, eids: np.ndarray, grid_ids: np.n
     tempd = bdf.tempds.get(sid)
     default = float(tempd.temperature) if tempd is not None else None
     if not grid_t and not element_t and default is None:
-        raise InputError(Problem(f"{where} selects temperature set {sid}, which has no TEMP, "
-                                 "TEMPD or TEMPRB card", str(path), field="TEMPERATURE"))
+        raise InputError(an.case_problem(f"{where} selects temperature set {sid}, which has "
+                                         "no TEMP, TEMPD or TEMPRB card", "TEMP"))
     out = np.empty(len(eids))
     for k, (e, (a, b)) in enumerate(zip(eids, grid_ids, strict=True)):
         if int(e) in element_t:
@@ -295,46 +495,29 @@ def _element_temperatures(bdf, sid: int | None, eids: np.ndarray, grid_ids: np.n
         for g in (int(a), int(b)):
             t = grid_t.get(g, default)
             if t is None:
-                raise InputError(Problem(f"grid {g} has no temperature in set {sid} (no TEMP "
-                                         "and no TEMPD)", str(path), entity=f"element {e}",
-                                         field="TEMP"))
+                raise InputError(an.ix.problem(
+                    f"grid {g} has no temperature in set {sid} (no TEMP and no TEMPD)",
+                    bdf.elements[int(e)].type, int(e), entity=f"element {e}"))
             ts.append(t)
         out[k] = 0.5 * (ts[0] + ts[1])
     return out
 
 
 # ------------------------------------------------------------------------ the model
-def _to_model(bdf, path: Path, notes: list[str]) -> Model:
-    an = _analysis(bdf, path, notes)
+def _to_model(bdf, path: Path, ix: DeckIndex, notes: list[str]) -> Model:
+    an = _analysis(bdf, ix, notes)
     eids = np.array(sorted(e for e, el in bdf.elements.items() if el.type in LINE), dtype=np.int64)
     if len(eids) == 0:
-        raise InputError(Problem("the deck has no GRID on a CBEAM, CBAR or CROD", str(path),
-                                 field="GRID"))
+        raise InputError(Problem("the deck ends here with no GRID on a CBEAM, CBAR or CROD "
+                                 "(no line to read)", ix.end[0], ix.end[1], field="GRID"))
     els = [bdf.elements[int(e)] for e in eids]
     grid_ids = np.array([el.nodes[:2] for el in els], dtype=np.int64)
-    nids = np.unique(grid_ids)
-    missing = [int(n) for n in nids if int(n) not in bdf.nodes]
-    if missing:
-        raise InputError(Problem(f"grid {missing[0]} of a line element is not defined",
-                                 str(path), field="GRID"))
-    for n in nids:
-        g = bdf.nodes[int(n)]
-        if int(g.cp or 0) != 0 or int(g.cd or 0) != 0:
-            raise InputError(Problem(f"grid {int(n)} uses coordinate system CP={g.cp or 0}, "
-                                     f"CD={g.cd or 0}; only the basic system is supported",
-                                     str(path), field="GRID"))
-    xyz = np.array([bdf.nodes[int(n)].xyz for n in nids], dtype=float)
-    pos = np.searchsorted(nids, grid_ids)
-    L = np.linalg.norm(xyz[pos[:, 1]] - xyz[pos[:, 0]], axis=1)
-    if np.any(L <= 1e-9 * max(float(np.ptp(xyz, axis=0).max()), 1.0)):
-        bad = int(eids[np.argmax(L <= 1e-9 * max(float(np.ptp(xyz, axis=0).max()), 1.0))])
-        raise InputError(Problem("has zero length (both grids at one point)", str(path),
-                                 entity=f"element {bad}", field=bdf.elements[bad].type))
+    nids, xyz, pos, L = _grids(bdf, ix, eids, els, grid_ids)
     rod = np.array([el.type == "CROD" for el in els])
     if (bdf.sol or 0) in NONLINEAR_SOLS and any(el.type == "CBAR" for el in els):
         notes.append("CBAR elements are linear in SOL 106 (no large-displacement terms); read "
                      "as tensioned wires, which Nastran would not solve alike")
-    props = _properties(bdf, els, path)
+    props = _properties(bdf, els, ix)
     if (bdf.sol or 0) in NONLINEAR_SOLS:
         nlelast = {int(m) for m, c in getattr(bdf, "MATS1", {}).items()
                    if str(c.Type).upper() == "NLELAST"}
@@ -343,50 +526,119 @@ def _to_model(bdf, path: Path, notes: list[str]) -> Model:
             log.debug("%s: %d CROD droppers are linear in Nastran (they would carry "
                      "compression); read as tension-only droppers, the same while taut",
                      path.name, linear_rods)
-    # thermal strain: alpha (T - T0); T0 from TEMPERATURE(INITIAL), else MAT1 TREF
-    T = _element_temperatures(bdf, an.temp_load, eids, grid_ids, "TEMPERATURE(LOAD)", path)
-    T0 = _element_temperatures(bdf, an.temp_init, eids, grid_ids, "TEMPERATURE(INITIAL)",
-                               path)
-    if T is not None and T0 is None:
-        if an.nonlinear:
-            notes.append("no TEMPERATURE(INITIAL) in a nonlinear run: the MAT1 TREF is taken "
-                         "as the stress-free temperature")
-        T0 = props["tref"]
-    strain = props["alpha"] * (T - T0) if T is not None else np.zeros(len(eids))
-    L0 = L * (1.0 + strain)
-    if np.any(L0 <= 0):
-        bad = int(eids[np.argmax(L0 <= 0)])
-        raise InputError(Problem("a thermal strain of -100 % or less", str(path),
-                                 entity=f"element {bad}", field="TEMP"))
+    L0, alpha_known = _unstressed_lengths(bdf, an, eids, els, grid_ids, props, L, notes)
     wires, order, flipped, conductors = _wires(bdf, path, eids, pos, rod, xyz, props, L, L0,
-                                               alpha_known=T is None)
+                                               alpha_known=alpha_known)
     el_nodes = grid_ids[order]
     el_nodes[flipped] = el_nodes[flipped][:, ::-1]
     wire_of = np.empty(len(eids), np.int64)  # by position in the model's element order
     for w, rows in enumerate(wires["rows"]):
         wire_of[rows] = w
-    forces, springs = _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes)
+    forces, springs = _forces_and_springs(bdf, an, wires, nids, xyz, pos, notes)
     constraints = _constraints(bdf, an, nids)
     wire_list = _tensions(wires, forces, xyz, props, L, L0, constraints, nids, notes)
     gravity = _gravity(bdf, an, notes)
-    masses = [(m.nid, m.mass) for m in bdf.masses.values() if m.type == "CONM2"]
-    off = [m for m in bdf.masses.values() if m.type == "CONM2" and m.nid not in set(nids)]
-    if off:
-        raise InputError(Problem(f"CONM2 {off[0].eid} is on grid {off[0].nid}, which is on no "
-                                 "CBEAM, CBAR or CROD", str(path), field="CONM2"))
-    model = Model(
-        name=path.stem, nodes=Nodes(nids, xyz),
-        elements=Elements(eids[order], el_nodes, wire_of),
-        wires=tuple(wire_list), conductors=conductors, constraints=constraints,
-        forces=Forces(forces["node"], np.array(forces["vector"]).reshape(-1, 3), forces["wire"]),
-        masses=PointMasses([m[0] for m in masses], [m[1] for m in masses],
-                           ["conm2"] * len(masses), [f"CONM2@{m[0]}" for m in masses]),
-        springs=springs, gravity=gravity, meta={"source": str(path), "deck": True},
-        unstressed_length=L0[order])
-    return model
+    masses = _masses(bdf, ix, nids)
+    try:
+        return Model(
+            name=path.stem, nodes=Nodes(nids, xyz),
+            elements=Elements(eids[order], el_nodes, wire_of),
+            wires=tuple(wire_list), conductors=conductors, constraints=constraints,
+            forces=Forces(forces["node"], np.array(forces["vector"]).reshape(-1, 3),
+                          forces["wire"]),
+            masses=masses, springs=springs, gravity=gravity,
+            meta={"source": str(path), "deck": True}, unstressed_length=L0[order])
+    except ModelError as exc:
+        first = {name: int(eids[rows[0]]) for name, rows in
+                 zip(wires["name"], wires["orig_rows"], strict=True)}
+        raise ModelError([_located(bdf, ix, p, first) for p in exc.problems]) from None
 
 
-def _properties(bdf, els, path: Path) -> dict:
+def _located(bdf, ix: DeckIndex, problem: Problem, wire_element: dict) -> Problem:
+    """A model problem placed at the card of the grid or element it names (a wire's: its
+    first element's)."""
+    entity = problem.entity or ""
+    m = re.match(r"(node|element) (\d+)", entity)
+    if entity.startswith("wire ") and entity[5:] in wire_element:
+        m = re.match(r"(element) (\d+)", f"element {wire_element[entity[5:]]}")
+    card, ident = "GRID", None
+    if m and m.group(1) == "element" and int(m.group(2)) in bdf.elements:
+        card, ident = bdf.elements[int(m.group(2))].type, m.group(2)
+    elif m:
+        ident = m.group(2)
+    file, line = ix.where(card, ident) if ident else (None, None)
+    if line is None:
+        file, line = ix.bulk or ix.end
+    return Problem(problem.message, file, line, problem.field or card, problem.entity)
+
+
+def _grids(bdf, ix: DeckIndex, eids, els, grid_ids):
+    """The line's grids (sorted ids), their coordinates, each element's two grid
+    positions and its length; grids that are missing, in another coordinate system or
+    that give an element zero length are refused at their card."""
+    nids = np.unique(grid_ids)
+    missing = [int(n) for n in nids if int(n) not in bdf.nodes]
+    if missing:
+        el = els[int(np.flatnonzero((grid_ids == missing[0]).any(axis=1))[0])]
+        raise InputError(ix.problem(f"grid {missing[0]} of element {el.eid} is not defined",
+                                    el.type, el.eid, entity=f"element {el.eid}"))
+    for n in nids:
+        g = bdf.nodes[int(n)]
+        if int(g.cp or 0) != 0 or int(g.cd or 0) != 0:
+            raise InputError(ix.problem(f"grid {int(n)} uses coordinate system CP={g.cp or 0}, "
+                                        f"CD={g.cd or 0}; only the basic system is supported",
+                                        "GRID", int(n)))
+    xyz = np.array([bdf.nodes[int(n)].xyz for n in nids], dtype=float)
+    pos = np.searchsorted(nids, grid_ids)
+    L = np.linalg.norm(xyz[pos[:, 1]] - xyz[pos[:, 0]], axis=1)
+    short = ~(L > 1e-9 * max(float(np.ptp(xyz, axis=0).max()), 1.0))  # NaN: overflowed
+    if np.any(short):
+        bad = els[int(np.argmax(short))]
+        raise InputError(ix.problem(f"has length {L[np.argmax(short)]:.3g} m (both grids at "
+                                    "one point, or too far apart)", bad.type, bad.eid,
+                                    entity=f"element {bad.eid}"))
+    return nids, xyz, pos, L
+
+
+def _unstressed_lengths(bdf, an, eids, els, grid_ids, props, L, notes):
+    """``L0 = L (1 + alpha (T - T0))`` from the selected temperature sets, T0 from
+    TEMPERATURE(INITIAL), else MAT1 TREF; and whether alpha is a conductor's expansion
+    coefficient (no temperature load: it is not a pre-strain)."""
+    T = _element_temperatures(bdf, an.temp_load, eids, grid_ids, "TEMPERATURE(LOAD)", an)
+    T0 = _element_temperatures(bdf, an.temp_init, eids, grid_ids, "TEMPERATURE(INITIAL)", an)
+    if T is not None and T0 is None:
+        if an.nonlinear:
+            notes.append("no TEMPERATURE(INITIAL) in a nonlinear run: the MAT1 TREF is taken "
+                         "as the stress-free temperature")
+        T0 = props["tref"]
+    with np.errstate(over="ignore", invalid="ignore"):
+        strain = props["alpha"] * (T - T0) if T is not None else np.zeros(len(eids))
+        L0 = L * (1.0 + strain)
+    bad = ~(L0 > 0) | ~np.isfinite(L0)
+    if np.any(bad):
+        el = els[int(np.argmax(bad))]
+        raise InputError(an.ix.problem(f"a thermal strain of {strain[np.argmax(bad)]:.3g}: "
+                                       "the unstressed length must be positive and finite",
+                                       el.type, el.eid, entity=f"element {el.eid}"))
+    return L0, T is None
+
+
+def _masses(bdf, ix: DeckIndex, nids) -> PointMasses:
+    """The CONM2 point masses, each on a line grid, finite and not negative."""
+    conm2 = [m for m in bdf.masses.values() if m.type == "CONM2"]
+    on_line = set(nids.tolist())
+    for m in conm2:
+        if m.nid not in on_line:
+            raise InputError(ix.problem(f"CONM2 {m.eid} is on grid {m.nid}, which is on no "
+                                        "CBEAM, CBAR or CROD", "CONM2", m.eid))
+        if not float(m.mass) >= 0:
+            raise InputError(ix.problem(f"CONM2 {m.eid}: mass {m.mass} kg must not be negative",
+                                        "CONM2", m.eid, field="CONM2 M"))
+    return PointMasses([m.nid for m in conm2], [m.mass for m in conm2],
+                       ["conm2"] * len(conm2), [f"CONM2@{m.nid}" for m in conm2])
+
+
+def _properties(bdf, els, ix: DeckIndex) -> dict:
     """Per element: E, A, I, mass per length, alpha, TREF, MAT1 id, property id."""
     n = len(els)
     out = {k: np.zeros(n) for k in ("E", "A", "I", "mu", "alpha", "tref")}
@@ -396,30 +648,44 @@ def _properties(bdf, els, path: Path) -> dict:
     for k, el in enumerate(els):
         pid = int(el.pid)
         if pid not in cache:
-            prop = bdf.properties.get(pid)
-            if prop is None or prop.type not in ("PBEAM", "PBEAML", "PBAR", "PBARL", "PROD"):
-                raise InputError(Problem(f"element {el.eid} uses property {pid}, which is not "
-                                         "a PBEAM, PBEAML, PBAR, PBARL or PROD", str(path),
-                                         field=el.type))
-            mat = bdf.materials.get(int(prop.mid))
-            if mat is None or mat.type != "MAT1":
-                raise InputError(Problem(f"property {pid} uses material {prop.mid}, which is "
-                                         "not a MAT1", str(path), field=prop.type))
-            area = float(prop.Area())
-            inertia = float(prop.I11()) if hasattr(prop, "I11") else 0.0
-            nsm = float(prop.Nsm()) if hasattr(prop, "Nsm") else 0.0
-            mu = float(mat.rho or 0.0) * area + nsm
-            E = float(mat.e)
-            if not (area > 0 and E > 0 and mu > 0):
-                raise InputError(Problem(f"property {pid}: area, E and mass per length must be "
-                                         "positive", str(path), field=prop.type))
-            cache[pid] = (E, area, inertia, mu, float(mat.a or 0.0),
-                          float(mat.tref or 0.0), int(prop.mid))
-        E, area, inertia, mu, alpha, tref, mid = cache[pid]
+            cache[pid] = _property(bdf, el, pid, ix)
         for key, v in zip(("E", "A", "I", "mu", "alpha", "tref"), cache[pid][:6], strict=True):
             out[key][k] = v
-        out["mid"][k], out["pid"][k] = mid, pid
+        out["mid"][k], out["pid"][k] = cache[pid][6], pid
     return out
+
+
+def _property(bdf, el, pid: int, ix: DeckIndex) -> tuple:
+    """(E, A, I, mass per length, alpha, TREF, MAT1 id) of property ``pid``, each in its
+    physical range (E, A and the mass per length positive, I and the density not
+    negative, E A finite), or refused at its card and field."""
+    prop = bdf.properties.get(pid)
+    if prop is None or prop.type not in ("PBEAM", "PBEAML", "PBAR", "PBARL", "PROD"):
+        raise InputError(ix.problem(f"element {el.eid} uses property {pid}, which is not a "
+                                    "PBEAM, PBEAML, PBAR, PBARL or PROD", el.type, el.eid))
+    mat = bdf.materials.get(int(prop.mid))
+    if mat is None or mat.type != "MAT1":
+        raise InputError(ix.problem(f"property {pid} uses material {prop.mid}, which is not a "
+                                    "MAT1", prop.type, pid))
+    with np.errstate(all="ignore"):
+        area = float(prop.Area())
+        inertia = float(prop.I11()) if hasattr(prop, "I11") else 0.0
+        nsm = float(prop.Nsm()) if hasattr(prop, "Nsm") else 0.0
+        E, rho = float(mat.e), float(mat.rho or 0.0)
+        mu = rho * area + nsm
+    checks = [(E > 0 and E * area < math.inf, "MAT1", mat.mid, "E",
+               f"E = {E:g} Pa must be positive (and E A = {E * area:g} N finite)"),
+              (rho >= 0, "MAT1", mat.mid, "RHO", f"density {rho:g} kg/m^3 must not be negative"),
+              (0 < area < math.inf, prop.type, pid, "A", f"area {area:g} m^2 must be positive"),
+              (0 <= inertia < math.inf, prop.type, pid, "I1",
+               f"second moment {inertia:g} m^4 must not be negative"),
+              (0 < mu < math.inf, prop.type, pid, "NSM",
+               f"mass per length {mu:g} kg/m (RHO A + NSM) must be positive")]
+    for ok, card, ident, name, message in checks:
+        if not ok:
+            raise InputError(ix.problem(f"{card} {ident}: {message}", card, ident,
+                                        field=f"{card} {name}"))
+    return E, area, inertia, mu, float(mat.a or 0.0), float(mat.tref or 0.0), int(prop.mid)
 
 
 def _conductor_name(bdf, mid: int) -> str | None:
@@ -520,10 +786,8 @@ def _wires(bdf, path, eids, pos, rod, xyz, props, L, L0, alpha_known: bool):
     return wires, np.array(order), flipped_all[np.array(order)], conductors
 
 
-def _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes):
-    """FORCE cards of the selected load (spring preloads turned into spring offsets) and
-    the grounded CELAS1 springs."""
-    line_nodes = set(nids.tolist())
+def _springs(bdf, ix: DeckIndex, line_nodes: set, notes: list[str]):
+    """Grounded CELAS1 springs on the line's grids: node ids and (k, 3) stiffness [N/m]."""
     springs_n, springs_k = [], []
     for el in bdf.elements.values():
         if el.type != "CELAS1":
@@ -531,16 +795,19 @@ def _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes):
         a, b = (list(el.nodes) + [None, None])[:2]
         on_a, on_b = a in line_nodes, b in line_nodes
         if on_a and on_b:
-            raise InputError(Problem(f"CELAS1 {el.eid} joins two line grids ({a}, {b}); only "
-                                     "springs to ground (supports, steady arms) are supported",
-                                     str(path), field="CELAS1"))
+            raise InputError(ix.problem(f"CELAS1 {el.eid} joins two line grids ({a}, {b}); "
+                                        "only springs to ground (supports, steady arms) are "
+                                        "supported", "CELAS1", el.eid))
         if not on_a and not on_b:
             continue  # between grids off the line: nothing of the line's
         node, c = (a, el.c1) if on_a else (b, el.c2)
         prop = bdf.properties.get(int(el.pid))
         if prop is None or prop.type != "PELAS":
-            raise InputError(Problem(f"CELAS1 {el.eid} uses property {el.pid}, which is not a "
-                                     "PELAS", str(path), field="CELAS1"))
+            raise InputError(ix.problem(f"CELAS1 {el.eid} uses property {el.pid}, which is not "
+                                        "a PELAS", "CELAS1", el.eid))
+        if not float(prop.k) >= 0:
+            raise InputError(ix.problem(f"PELAS {prop.pid}: stiffness {prop.k} N/m must not be "
+                                        "negative", "PELAS", prop.pid, field="PELAS K"))
         if not 1 <= int(c) <= 3:
             notes.append(f"CELAS1 {el.eid} on rotation component {c} is ignored")
             continue
@@ -548,7 +815,15 @@ def _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes):
         k[int(c) - 1] = float(prop.k)
         springs_n.append(int(node))
         springs_k.append(k)
-    springs_k = np.array(springs_k).reshape(-1, 3)
+    return springs_n, np.array(springs_k).reshape(-1, 3)
+
+
+def _forces_and_springs(bdf, an, wires, nids, xyz, pos, notes):
+    """FORCE cards of the selected load (spring preloads turned into spring offsets) and
+    the grounded CELAS1 springs."""
+    ix = an.ix
+    line_nodes = set(nids.tolist())
+    springs_n, springs_k = _springs(bdf, ix, line_nodes, notes)
     offsets = np.zeros_like(springs_k)
     end_of: dict[int, int] = {}  # grid id at a wire's end -> the wire
     node_wire: dict[int, int] = {}
@@ -563,10 +838,15 @@ def _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes):
         if ld.type != "FORCE":
             continue
         if int(ld.cid or 0) != 0:
-            raise InputError(Problem(f"FORCE {ld.sid} on grid {ld.node} is in coordinate "
-                                     f"system {ld.cid}; only the basic system is supported",
-                                     str(path), field="FORCE"))
-        vec = np.asarray(ld.xyz, float) * float(ld.mag) * factor
+            raise InputError(ix.problem(f"FORCE {ld.sid} on grid {ld.node} is in coordinate "
+                                        f"system {ld.cid}; only the basic system is supported",
+                                        "FORCE", ld.sid, second=ld.node))
+        with np.errstate(over="ignore", invalid="ignore"):
+            vec = np.asarray(ld.xyz, float) * float(ld.mag) * factor
+        if not np.all(np.isfinite(vec)):
+            raise InputError(ix.problem(f"FORCE {ld.sid} on grid {ld.node}: {ld.mag} N times "
+                                        f"{ld.xyz} times the LOAD factor {factor:g} is not "
+                                        "finite", "FORCE", ld.sid, second=ld.node))
         node = int(ld.node)
         if node not in line_nodes:
             continue
@@ -577,6 +857,10 @@ def _forces_and_springs(bdf, an, wires, nids, xyz, pos, path, notes):
             for k in mine:  # a constant preload F = k * offset of the spring along it
                 d = springs_k[k] > 0
                 offsets[k, d] += vec[d] / springs_k[k, d]
+            if not np.all(np.isfinite(offsets[mine])):
+                raise InputError(ix.problem(f"FORCE {ld.sid} on grid {node} preloads its "
+                                            "spring by an offset that is not finite", "FORCE",
+                                            ld.sid, second=node))
             continue
         forces["node"].append(node)
         forces["pos"].append(int(np.searchsorted(nids, node)))
@@ -638,8 +922,8 @@ def _constraints(bdf, an, nids) -> Constraints:
         if ps:
             fixed[n] = np.array([str(k) in ps for k in range(1, 7)])
     if an.spc is not None and an.spc not in bdf.spcs and an.spc not in bdf.spcadds:
-        raise InputError(Problem(f"the case control selects SPC = {an.spc}, which is not in "
-                                 "the deck", an.source, field="SPC"))
+        raise InputError(an.case_problem(f"the case control selects SPC = {an.spc}, which is "
+                                         "not in the deck", "SPC"))
     # Nastran applies only the selected set (a deck without case control: every set)
     sets = set(bdf.spcs) if not an.has_case_control else (
         set() if an.spc is None else _spc_sets(bdf, an.spc))
@@ -649,8 +933,9 @@ def _constraints(bdf, an, nids) -> Constraints:
             comps = [spc.components] * len(nodes) if spc.type == "SPC1" else spc.components
             enforced = [float(v or 0.0) for v in getattr(spc, "enforced", [])]
             if any(v != 0.0 for v in enforced):
-                raise InputError(Problem(f"SPC {sid} enforces a displacement; only fixed "
-                                         "components (0.0) are supported", an.source, field="SPC"))
+                raise InputError(an.ix.problem(f"SPC {sid} enforces a displacement; only "
+                                               "fixed components (0.0) are supported",
+                                               spc.type, sid))
             for n, comp in zip(nodes, comps, strict=False):
                 if n not in line_nodes:
                     continue
@@ -674,10 +959,15 @@ def _gravity(bdf, an, notes) -> np.ndarray:
     for ld, factor in _selected_loads(bdf, an):
         if ld.type == "GRAV":
             if int(ld.cid or 0) != 0:
-                raise InputError(Problem(f"GRAV {ld.sid} is in coordinate system {ld.cid}; only "
-                                         "the basic system is supported", an.source,
-                                         field="GRAV"))
-            g += np.asarray(ld.N, float) * float(ld.scale) * factor
+                raise InputError(an.ix.problem(f"GRAV {ld.sid} is in coordinate system "
+                                               f"{ld.cid}; only the basic system is supported",
+                                               "GRAV", ld.sid))
+            with np.errstate(over="ignore", invalid="ignore"):
+                g += np.asarray(ld.N, float) * float(ld.scale) * factor
+            if not np.all(np.isfinite(g)):
+                raise InputError(an.ix.problem(f"GRAV {ld.sid}: the acceleration {ld.scale} "
+                                               f"times {ld.N} (and the LOAD factor) is not "
+                                               "finite", "GRAV", ld.sid))
             found = True
     if not found:
         notes.append("no GRAV in the selected load: the line has no weight")
@@ -714,16 +1004,37 @@ def _wire_tags(path: Path) -> dict[int, dict]:
     return tags
 
 
-def _settings(bdf) -> DeckSettings:
+def _settings(bdf, ix: DeckIndex) -> DeckSettings:
+    """The deck's NLPARM (the first) and EIGRL (the first), each in Nastran's ranges
+    (QRG: NINC > 0, MAXITER != 0, EPSU/EPSP/EPSW > 0; EIGRL V1 < V2, ND > 0)."""
     nl = dict(SEED_NLPARM)
     for card in bdf.nlparms.values():
         nl.update(ninc=card.ninc, kmethod=card.kmethod, kstep=card.kstep, maxiter=card.max_iter,
                   conv=card.conv, intout=card.int_out, epsu=card.eps_u, epsp=card.eps_p,
                   epsw=card.eps_w, maxdiv=card.max_div, maxbis=card.max_bisect)
+        bad = [name for name, ok in (("NINC", isinstance(nl["ninc"], int) and nl["ninc"] > 0),
+                                     ("MAXITER", isinstance(nl["maxiter"], int)
+                                      and nl["maxiter"] != 0),
+                                     *((key.upper(), _positive(nl[key]))
+                                       for key in ("epsu", "epsp", "epsw"))) if not ok]
+        if bad:
+            raise InputError(ix.problem(f"NLPARM {card.nlparm_id}: {bad[0]} = "
+                                        f"{nl[bad[0].lower()]} is out of range (NINC > 0, "
+                                        "MAXITER != 0, EPSU, EPSP, EPSW > 0)", "NLPARM",
+                                        card.nlparm_id, field=f"NLPARM {bad[0]}"))
         break
     eig = None
     for card in bdf.methods.values():
         if card.type == "EIGRL":
             eig = (card.v1 if card.v1 is not None else 0.0, card.v2, card.nd)
+            if (eig[1] is not None and not eig[1] > eig[0]) or \
+                    (eig[2] is not None and not eig[2] > 0):
+                raise InputError(ix.problem(f"EIGRL {card.sid}: V1 = {eig[0]}, V2 = {eig[1]}, "
+                                            f"ND = {eig[2]}: Nastran needs V1 < V2 and ND > 0",
+                                            "EIGRL", card.sid))
             break
     return DeckSettings(nl, eig)
+
+
+def _positive(value) -> bool:
+    return isinstance(value, int | float) and math.isfinite(value) and value > 0
