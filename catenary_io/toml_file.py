@@ -69,7 +69,10 @@ def key_lines(text: str) -> dict[tuple, int]:
     table: tuple = ()
     counts: dict[tuple, int] = {}
     depth, open_string = 0, None
-    for number, line in enumerate(text.splitlines(), start=1):
+    # TOML's lines end at LF (or CRLF) only; str.splitlines also splits at \x0c, \x85,
+    # U+2028 ..., which tomllib counts as inside a line
+    for number, line in enumerate(text.split("\n"), start=1):
+        line = line.removesuffix("\r")
         if open_string is not None:
             if open_string in line:
                 rest = line[line.index(open_string) + 3:]

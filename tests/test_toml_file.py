@@ -71,3 +71,8 @@ def test_what_tomllib_lets_escape_is_located():
         parse_toml('a = 1\nb = "x', "open.toml")
     assert exc.value.line == 2
     assert not finite_number(10**400) and not finite_number(True) and finite_number(2)
+
+
+def test_lines_are_counted_as_tomllib_counts_them():
+    f = parse_toml('a = "x\x0cy"\nb = "\u2028"\nc = 3\n', "ff.toml")
+    assert f.line("c") == 3
