@@ -74,5 +74,5 @@ def test_what_tomllib_lets_escape_is_located():
 
 
 def test_lines_are_counted_as_tomllib_counts_them():
-    f = parse_toml('a = "x\x0cy"\nb = "\u2028"\nc = 3\n', "ff.toml")
+    f = parse_toml('a = "x\x85y"\nb = "\u2028"\nc = 3\n', "ff.toml")
     assert f.line("c") == 3
