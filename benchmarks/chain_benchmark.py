@@ -6,6 +6,8 @@
                                                       # 0.5-4 km (tension sections of ~1.2 km)
     python benchmarks/chain_benchmark.py --checks     # also the chain's checks against the
                                                       # full model (a full modal solve)
+    python benchmarks/chain_benchmark.py --exudyn     # also the chain joined in Exudyn: its
+                                                      # first 50 frequencies and a point load
 
 Both reduce the same form-found line with the same interface (vertical DOF at supports and
 steady arms), attachment vectors at the contact wire's survey points and fixed-interface
@@ -116,6 +118,51 @@ def checks(case: str, fmax: float, cache: Path, out: Path) -> dict:
     return c
 
 
+def exudyn_check(case: str, fmax: float, cache: Path, out: Path) -> dict:
+    """The chain in ``out`` joined in Exudyn: its first 50 eigenfrequencies and the static
+    deflection under a vertical point load at mid-line on the contact wire, against ours
+    (the assembled chain, scipy)."""
+    import exudyn as exu
+    import numpy as np
+    import scipy.sparse.linalg as sla
+
+    from catenary_io.chain_file import read_chain
+    from converters.exudyn_body import add_chain, chain_force
+    from solvers.chain import expand_rows
+
+    model, _ = _line(case, cache)
+    chain = read_chain(out)
+    K, M = chain.assemble()
+    lam = sla.eigsh(K.tocsc(), k=50, M=M.tocsc(), sigma=0.0, which="LM")[0]
+    ours = np.sqrt(np.sort(lam)) / (2 * np.pi)
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    t0 = time.perf_counter()
+    item = add_chain(mbs, chain)
+    mbs.Assemble()
+    ev, _ = mbs.ComputeODE2Eigenvalues(useSparseSolver=True, numberOfEigenvalues=50)
+    f_exu = np.sqrt(np.abs(np.sort(ev)[:50])) / (2 * np.pi)
+    pts = model.points
+    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire])
+    xs = pts.xyz[cw, 0]
+    node = int(pts.node[cw][np.argmin(np.abs(xs - xs.mean()))])
+    obj, fv = chain_force(chain, model, item, node, -100.0)
+    mbs.SetObjectParameter(obj, "forceVector", fv.tolist())
+    settings = exu.SimulationSettings()
+    settings.solutionSettings.writeSolutionToFile = False
+    settings.staticSolver.verboseMode = 0
+    mbs.SolveStatic(settings)
+    q = np.zeros(chain.size)
+    q[item["coordinates"]] = np.concatenate([
+        mbs.GetNodeOutput(n, exu.OutputVariableType.Coordinates)
+        for n in item["joint_nodes"] + item["nodes"]])
+    row = expand_rows(chain, model, np.array([6 * int(model.nodes.index([node])[0]) + 2]))[0]
+    mine = row @ sla.spsolve(K.tocsc(), -100.0 * row)
+    return {"frequency_error": float(np.max(np.abs(f_exu / ours - 1))),
+            "static_error": float(abs(row @ q / mine - 1)), "seconds":
+            time.perf_counter() - t0, "coordinates": chain.size}
+
+
 def _child(*args) -> dict:
     proc = subprocess.run([sys.executable, __file__, "--child", *args], capture_output=True,
                           text=True, cwd=ROOT)
@@ -129,22 +176,26 @@ def main() -> None:
     ap.add_argument("--fmax", type=float, default=30.0)
     ap.add_argument("--scaling", action="store_true")
     ap.add_argument("--checks", action="store_true")
+    ap.add_argument("--exudyn", action="store_true")
     ap.add_argument("--no-single", action="store_true", help="skip the single body")
+    ap.add_argument("--line", default="laka", help="laka (default) or re200-KM")
     ap.add_argument("--child", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         what, case, fmax, cache, out = args.child
-        result = (checks(case, float(fmax), Path(cache), Path(out)) if what == "checks"
+        step = {"checks": checks, "exudyn": exudyn_check}.get(what)
+        result = (step(case, float(fmax), Path(cache), Path(out)) if step
                   else run(case, what, float(fmax), Path(cache), Path(out)))
         print(json.dumps(result))
         return
     tmp = Path(tempfile.mkdtemp(prefix="chain-bench-"))
-    cases = ["laka"] + (["re200-0.5", "re200-1", "re200-2", "re200-4"] if args.scaling else [])
+    cases = [args.line] + (["re200-0.5", "re200-1", "re200-2", "re200-4"] if args.scaling
+                           else [])
     print(f"{'line':10} {'tool':7} {'km':>5} {'bodies':>6} {'largest':>7} {'coords':>6} "
           f"{'time s':>7} {'s/km':>6} {'peak MB':>8} {'files MB':>8} {'load':>5}")
     for case in cases:
         cache = tmp / f"{case}.pkl"
-        tools = ["chain"] + ([] if args.no_single or case != "laka" else ["single"])
+        tools = ["chain"] + ([] if args.no_single or case != args.line else ["single"])
         rows = {}
         for tool in tools:
             r = _child(tool, case, str(args.fmax), str(cache), str(tmp / f"{case}-{tool}"))
@@ -157,7 +208,7 @@ def main() -> None:
             print(f"{'':10} single / chain: time {s['seconds'] / c['seconds']:.2f}x, peak "
                   f"memory {s['peak_mb'] / c['peak_mb']:.2f}x, files "
                   f"{s['file_mb'] / c['file_mb']:.2f}x", flush=True)
-        if args.checks and case == "laka":
+        if args.checks and case == args.line:
             c = _child("checks", case, str(args.fmax), str(cache), str(tmp / f"{case}-chain"))
             print(f"{'':10} chain vs full model: {c['full_modes_below_fmax']} modes, max "
                   f"frequency error {100 * c['max_frequency_error']:.3f} % (MAC pairs; "
@@ -165,6 +216,11 @@ def main() -> None:
                   f"{100 * c['static_deflection_error']:.2g} %, mass {c['mass_error']:.1e}; "
                   f"full modes {c['full_modes_seconds']:.0f} s, checks "
                   f"{c['check_seconds']:.0f} s, peak {c['peak_mb']:.0f} MB", flush=True)
+        if args.exudyn and case == args.line:
+            e = _child("exudyn", case, str(args.fmax), str(cache), str(tmp / f"{case}-chain"))
+            print(f"{'':10} chain in Exudyn ({e['coordinates']} coordinates): first 50 "
+                  f"frequencies within {e['frequency_error']:.1e}, static point load "
+                  f"{e['static_error']:.1e} ({e['seconds']:.0f} s)", flush=True)
 
 
 if __name__ == "__main__":

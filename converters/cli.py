@@ -274,10 +274,18 @@ def run(project, output) -> None:
 
 @cli.command()
 @click.argument("source")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Body file (.h5) to write.")
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="Body file (.h5) to write; with --max-coordinates the chain's folder.")
 @click.option("--fmax", type=float, default=30.0, show_default=True,
               help="Frequency band the body must reproduce [Hz].")
+@click.option("--max-coordinates", type=click.IntRange(min=10), help="Cut the line into a "
+              "chain of bodies of at most this many coordinates each (a multibody code's "
+              "cap, e.g. 2000 for SIMPACK's FEMBS), joined at shared cut nodes: a folder with "
+              "chain.json and each body's HDF5, SID_FEM and MBDyn .fem; attachment vectors at "
+              "every contact-wire survey point unless --attachment says otherwise.")
+@click.option("--cuts", "cuts_at", type=click.Choice(["mid-span", "support"]),
+              default="mid-span", show_default=True, help="With --max-coordinates: where "
+              "the line may be cut.")
 @click.option("--mode-factor", type=float, default=2.5, show_default=True,
               help="Fixed-interface modes are kept up to mode-factor x fmax.")
 @click.option("--interface", "interface_roles", default="support,steady_arm",
@@ -322,13 +330,20 @@ def run(project, output) -> None:
               "frequencies of --damping-band and lower between (printed).")
 @click.option("--damping-band", help="F1,F2 [Hz] where the damping ratio holds (default: "
               "the line's first mode and --fmax).")
-def reduce(source, output, fmax, mode_factor, interface_roles, attachment_roles, tension_range,
-           regulated, mbdyn, mbdyn_nodes, deck, interface_grids, interface_components,
-           preload, sid, damping, damping_band) -> None:
-    """Craig-Bampton body of a form-found, prestressed line (HDF5 body file); or of
-    Nastran's KGG/MGG (SOURCE .op2/.op4 with --deck and --interface-grids)."""
+def reduce(source, output, fmax, max_coordinates, cuts_at, mode_factor, interface_roles,
+           attachment_roles, tension_range, regulated, mbdyn, mbdyn_nodes, deck,
+           interface_grids, interface_components, preload, sid, damping, damping_band) -> None:
+    """Craig-Bampton body of a form-found, prestressed line (HDF5 body file), or a chain
+    of bodies within a size cap (--max-coordinates); or of Nastran's KGG/MGG (SOURCE
+    .op2/.op4 with --deck and --interface-grids)."""
     from catenary_io.formats import read_model
     from converters.reduce import damping_text, reduce_line, reduce_nastran, summary
+
+    if max_coordinates is not None:
+        _reduce_chain(source, output, fmax, max_coordinates, cuts_at, mode_factor,
+                      interface_roles, attachment_roles, tension_range, mbdyn, sid,
+                      mbdyn_nodes, damping, damping_band)
+        return
 
     if Path(source).suffix.lower() in (".op2", ".op4"):
         if not deck or not interface_grids:
@@ -368,6 +383,35 @@ def reduce(source, output, fmax, mode_factor, interface_roles, attachment_roles,
     click.echo(f"body: {summary(body)}")
     click.echo(damping_text(body.checks))
     click.echo("wrote " + ", ".join(str(p) for p in (output, mbdyn, sid) if p))
+
+
+def _reduce_chain(source, output, fmax, cap, cuts_at, mode_factor, interface_roles,
+                  attachment_roles, tension_range, mbdyn, sid, mbdyn_nodes, damping,
+                  damping_band) -> None:
+    from catenary_io.formats import read_model
+    from converters.chain import CHAIN_ATTACHMENT_ROLES, chain_summary, reduce_line_chain
+    from converters.reduce import damping_text
+
+    if Path(source).suffix.lower() in (".op2", ".op4"):
+        raise click.BadParameter("--max-coordinates cuts a line (survey, design, deck, "
+                                 "preset), not Nastran matrices")
+    if tension_range:
+        raise click.BadParameter("--tension-range is not available for a chain yet (each "
+                                 "body keeps K_G per tension group: rescale with it)")
+    if mbdyn or sid:
+        raise click.BadParameter("with --max-coordinates every body's SID_FEM and MBDyn "
+                                 ".fem are written into the chain folder: drop --mbdyn and "
+                                 "--sid-fem")
+    roles = tuple(r.strip() for r in interface_roles.split(",") if r.strip())
+    attach = tuple(r.strip() for r in attachment_roles.split(",") if r.strip())
+    chain = reduce_line_chain(read_model(source), Path(output), cap, fmax=fmax,
+                              mode_factor=mode_factor, roles=roles,
+                              attachment_roles=attach or CHAIN_ATTACHMENT_ROLES, sid=True,
+                              mbdyn=True, mbdyn_nodes=mbdyn_nodes, damping=damping,
+                              damping_band=_damping_band(damping_band), cuts_at=cuts_at)
+    click.echo(f"chain: {chain_summary(chain)}")
+    click.echo(damping_text(chain.checks))
+    click.echo(f"wrote {Path(output) / 'chain.json'} and {len(chain.bodies)} bodies beside it")
 
 
 def _damping_band(text: str | None):

@@ -186,3 +186,14 @@ def test_main_job_writes_the_chain_and_its_consumer_files(tmp_path):
     project.write_text('line = "en50318"\nmax_coordinates = 2.5\n')
     with pytest.raises(InputError, match=r"p.toml:2: field 'max_coordinates'"):
         read_project(project)
+
+
+def test_cli_chain_cap_too_small_is_one_line(tmp_path):
+    from tests.conftest import run_cli
+
+    proc = run_cli(["reduce", "en50318", "--fmax", "5", "--max-coordinates", "20", "-o",
+                    str(tmp_path / "chain")])
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "give a cap of at least" in lines[0]
+    assert not (tmp_path / "chain" / "chain.json").exists()
