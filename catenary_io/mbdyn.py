@@ -1,11 +1,15 @@
-"""MBDyn modal-element database (``.fem``) of a reduced catenary, and its reader.
+"""MBDyn modal-element database (``.fem``) of a reduced catenary, its reader, and the
+main-input cards that put it into an MBDyn model (:func:`main_input`).
 
 The file is the FEM data file of MBDyn's ``modal`` joint, written for MBDyn 1.7.3 (the
 last release) and read as well by the development version. Sources: the input manual's
-appendix "Modal Element Data / FEM File Format" (``manual/input/modal-fem-format.tex``)
-and the parser, ``ReadModal`` in ``mbdyn/struct/modal.cc``, of MBDyn 1.7.3
-(github alex-marinov/mbdyn, commit 1727489, ``build/version`` 1.7.3) and of the
-development branch (github Rahuldrabit/MBDyn, commit db248e0, ``build/version`` develop).
+appendix "Modal Element Data / FEM File Format" (``manual/input/modal-fem-format.tex``),
+its ``modal`` joint card (``manual/input/elements.tex``) and the parser, ``ReadModal`` in
+``mbdyn/struct/modal.cc``, of MBDyn 1.7.3 (github alex-marinov/mbdyn, commit 1727489,
+``build/version`` 1.7.3) and of the development branch (github Shimul-Baidya/MBDyn, a
+mirror of the official GitLab ``develop``, commit 59e50fa, 2024-03-09, ``build/version``
+develop). Both MBDyn builds run these files (tests/test_mbdyn_run.py): a static load,
+eigenanalysis clamped and on a free modal node, against the body's own numbers.
 
 How MBDyn reads it (both versions):
 
@@ -36,8 +40,10 @@ How MBDyn reads it (both versions):
   element must be clamped. The modal mass stays group 9's. With group 11 present an
   ``origin node`` or ``origin position`` moves the nodes but not group 12's centre of
   mass: on a moving modal node put that node at the FEM origin instead.
-* The modes need not be mass-normalised: M and K are taken as full matrices (a
-  non-diagonal one draws a warning; so does one that is not exactly symmetric).
+* The modes need not be mass-normalised: M and K are taken as full matrices, but MBDyn
+  prints a note for each of M, K and (``damping from file``) D that is not diagonal, and
+  one that is not exactly symmetric; its ``single factor`` and ``diag damping`` take the
+  diagonal alone (``2 z sqrt(k_ii m_ii)``).
 * Only the development version reads groups 14-19 (inertia invariants given directly;
   19: stress-stiffening matrices indexed 1-6 by angular velocity, 7-9 angular and 10-12
   linear acceleration, then per interface node); 1.7.3 stops at any group above 13.
@@ -47,7 +53,10 @@ Craig-Bampton body (interface DOF first, then fixed-interface modes, then attach
 vectors) is a "normal mode" (header ``REV0 n r 0 0 0``); group 9 is the body's M and
 group 10 its K at the reduction tensions, or at the ``tensions`` asked for
 (``ReducedBody.stiffness``; K_G per tension group stays in the HDF5 body file); both and
-group 13 as their symmetric part (round-off aside the body's). The nodes are the ones
+group 13 as their symmetric part (round-off aside the body's). With
+``coordinates="normal"`` the same body is written in its free-interface modes instead
+(mass-normalised): M = I and K = diag(w^2) exactly and Rayleigh D diagonal, so MBDyn
+prints nothing about the file and its own damping options apply. The nodes are the ones
 asked for, then (``all_masses``) every other node that carries mass, so that group 11
 (each node's lumped translational mass, no rotary inertia) gives MBDyn the body's whole
 inertia and the body can hang on a moving modal node; group 12 is the mass, centre of
@@ -60,6 +69,7 @@ from __future__ import annotations
 
 import logging
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +85,8 @@ TITLES = {1: "HEADER", 2: "FINITE ELEMENT NODE LIST", 3: "INITIAL MODAL DISPLACE
 REQUIRED = (1, 2, 5, 6, 7, 8, 9, 10)  # what MBDyn refuses to go without
 LINE_BUFFER = 8192  # MBDyn reads whole lines into char[BUFSIZ]
 COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
+COORDINATES = ("craig-bampton", "normal")
+DIAGONAL_TOL = 1e-10  # relative: off-diagonal terms of a modal damping matrix taken as round-off
 log = logging.getLogger(__name__)
 
 
@@ -135,8 +147,30 @@ def _positions(body, node_ids) -> np.ndarray:
     return pos
 
 
-def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
+def normal_coordinates(M, K, D=None) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                               np.ndarray | None]:
+    """``(V, M_n, K_n, D_n)``: the body's free-interface modes ``V`` ``(r, r)``
+    (mass-normalised, ``V^T M V = I``), in which ``M_n = I`` and ``K_n = diag(w^2)`` hold
+    exactly and ``D_n = V^T D V``, diagonal where its off-diagonal terms are round-off
+    (below ``DIAGONAL_TOL`` of its largest diagonal term: Rayleigh damping)."""
+    import scipy.linalg as la
+
+    lam, V = la.eigh(K, M)
+    r = len(lam)
+    Dn = None
+    if D is not None:
+        Dn = V.T @ D @ V
+        Dn = 0.5 * (Dn + Dn.T)
+        off = Dn - np.diag(np.diag(Dn))
+        if np.abs(off).max(initial=0.0) <= DIAGONAL_TOL * np.abs(np.diag(Dn)).max(initial=0.0):
+            Dn = np.diag(np.diag(Dn))
+    return V, np.eye(r), np.diag(lam), Dn
+
+
+def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coordinates):
     """The file as chunks of text (so that a large body streams to disk)."""
+    if coordinates not in COORDINATES:
+        raise InputError(f"coordinates {coordinates!r}: expected one of {', '.join(COORDINATES)}")
     node_ids = np.asarray(node_ids, int)
     xyz = np.asarray(xyz, float)
     if len(np.unique(node_ids)) != len(node_ids):
@@ -163,8 +197,18 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
     mats = {9: 0.5 * (M + M.T), 10: 0.5 * (K + K.T)}
     if damping is not None:
         D = np.asarray(damping, float)
+        if D.shape != M.shape:
+            raise InputError(f"damping must be {M.shape} like the body's M, not {D.shape}")
         mats[13] = 0.5 * (D + D.T)
     shapes = nodal_shapes(body, node_ids)
+    names = _coordinate_names(body)
+    if coordinates == "normal":
+        V, mats[9], mats[10], Dn = normal_coordinates(mats[9], mats[10], mats.get(13))
+        if Dn is not None:
+            mats[13] = Dn
+        shapes = np.einsum("rnc,rs->snc", shapes, V)
+        f = np.sqrt(np.abs(np.diag(mats[10]))) / (2 * np.pi)
+        names = [f"free-interface mode {k + 1} ({v:.6g} Hz)" for k, v in enumerate(f)]
     for name, A in [("xyz", xyz), ("shapes", shapes)] + [(TITLES[k], A) for k, A in
                                                          mats.items()]:
         if not np.all(np.isfinite(A)):
@@ -179,8 +223,9 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
     head = ["** MBDyn MODAL DATA FILE", f"** title: {title}",
             f"** Craig-Bampton body written by catenary-toolkit {__version__}; SI units "
             "(m, kg, s, N)", f"** tensions [N]: {at}",
-            f"** coordinates: {b} interface DOF, {q} fixed-interface modes, {r - b - q} "
-            "attachment vectors",
+            f"** Craig-Bampton coordinates: {b} interface DOF, {q} fixed-interface modes, "
+            f"{r - b - q} attachment vectors" + (", here as the body's free-interface modes"
+                                                  if coordinates == "normal" else ""),
             "**",
             "** RECORD GROUP 1, HEADER",
             "**   REVISION, NODES, NORMAL, ATTACHMENT, CONSTRAINT, REJECTED MODES",
@@ -193,7 +238,7 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
         head += ["**", f"** RECORD GROUP {5 + k}, {TITLES[5 + k]}"] + _rows(xyz[:, k:k + 1])
     head += ["**", "** RECORD GROUP 8, MODE SHAPES"]
     yield "\n".join(head) + "\n"
-    for j, name in enumerate(_coordinate_names(body)):
+    for j, name in enumerate(names):
         yield "\n".join([f"**    NORMAL MODE SHAPE #  {j + 1}: {name}"] + _rows(shapes[j])) + "\n"
     for k in (9, 10):
         yield "\n".join(["**", f"** RECORD GROUP {k}, {TITLES[k]}"] + _rows(mats[k])) + "\n"
@@ -214,14 +259,16 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
 
 
 def fem_text(body, node_ids, xyz, damping: np.ndarray | None = None, title: str = "", *,
-             tensions=None, all_masses: bool = True) -> str:
+             tensions=None, all_masses: bool = True, coordinates: str = "craig-bampton") -> str:
     """The ``.fem`` text of ``body`` exported at ``node_ids`` (positions ``xyz`` (k, 3)
     [m], the body's). See :func:`write_mbdyn_fem`."""
-    return "".join(_fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses))
+    return "".join(_fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses,
+                               coordinates))
 
 
 def write_mbdyn_fem(path: str | Path, body, node_ids, xyz, damping=None, title="", *,
-                    tensions=None, all_masses: bool = True) -> Path:
+                    tensions=None, all_masses: bool = True,
+                    coordinates: str = "craig-bampton") -> Path:
     """Write the ``.fem`` file (atomically) of ``body`` at nodes ``node_ids`` (positions
     ``xyz`` (k, 3) [m], the body's).
 
@@ -231,9 +278,15 @@ def write_mbdyn_fem(path: str | Path, body, node_ids, xyz, damping=None, title="
     record group 11, so that MBDyn's inertia invariants are the body's (needed on a moving
     modal node; the file grows with the nodes times the coordinates); False: only
     ``node_ids`` and the rigid-body inertia (group 12), for a clamped element.
+    ``coordinates``: ``"craig-bampton"`` (the body's own: interface DOF first; MBDyn says
+    that M, K and D are not diagonal) or ``"normal"``: the same body in its
+    free-interface modes (mass-normalised; M = I and K = diag(w^2) exactly, Rayleigh D
+    diagonal), as MBDyn's modal element expects modes; its ``single factor`` and ``diag
+    damping`` then mean what they say.
     """
     with atomic.atomic_path(path) as tmp, open(tmp, "w", encoding="utf-8") as f:
-        for chunk in _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses):
+        for chunk in _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses,
+                                 coordinates):
             f.write(chunk)
     return Path(path)
 
@@ -318,7 +371,33 @@ def read_mbdyn_fem(path: str | Path) -> dict:
     'lumped_mass' (n, 6) or None, 'inertia' {'mass', 'center' (3,), 'J' (3, 3) about the
     centre of mass} or None}``, rejected modes dropped as MBDyn drops them.
     """
-    path = Path(path)
+    data, _ = _walk(Path(path), None)
+    r = _modes(data[1])
+    labels = data[2]
+    ints = all(re.fullmatch(r"[+-]?\d+", v) for v in labels)
+    return {"header": data[1], "nodes": np.array([int(v) for v in labels] if ints else labels),
+            "xyz": np.stack([data[5], data[6], data[7]], axis=1), "shapes": data[8],
+            "M": data[9], "K": data[10], "D": data.get(13),
+            "q0": data.get(3, np.zeros(r)), "qdot0": data.get(4, np.zeros(r)),
+            "lumped_mass": data.get(11), "inertia": data.get(12)}
+
+
+def fem_outline(path: str | Path) -> dict:
+    """What a ``.fem`` file offers an MBDyn main input, without reading its modes and
+    matrices: ``{'modes': r, 'nodes' [labels (str)], 'xyz' (n, 3) [m], 'groups' (the
+    record groups present)}``. Raises like :func:`read_mbdyn_fem` where these are broken."""
+    data, seen = _walk(Path(path), {1, 2, 5, 6, 7})
+    return {"modes": _modes(data[1]), "nodes": list(data[2]),
+            "xyz": np.stack([data[5], data[6], data[7]], axis=1), "groups": frozenset(seen)}
+
+
+def _modes(header: dict) -> int:
+    return header["normal"] + header["attachment"] + header["constraint"] - header["rejected"]
+
+
+def _walk(path: Path, parse: set[int] | None) -> tuple[dict, set[int]]:
+    """``({group: values}, groups present)`` of the file as MBDyn walks it; the values of
+    the groups in ``parse`` only (None: all), the others skipped to the next header."""
     try:
         lines = path.read_text("utf-8").splitlines()
     except (FileNotFoundError, IsADirectoryError, UnicodeDecodeError) as exc:
@@ -332,6 +411,12 @@ def read_mbdyn_fem(path: str | Path) -> dict:
     seen: set[int] = set()
     n = r = rejected = 0
     after = None  # the group whose values came last
+
+    def next_header():
+        while st.i < len(lines) and not lines[st.i].startswith(("** RECORD GROUP ",
+                                                                "** END OF FILE")):
+            st.i += 1
+
     while True:
         try:
             s = st.line()
@@ -356,30 +441,25 @@ def read_mbdyn_fem(path: str | Path) -> dict:
             seen.add(k)
             if 1 not in data and k != 1:
                 raise _Broken(f"record group {k} before record group 1", start)
+            if parse is not None and k not in parse:
+                next_header()
+                continue
             data[k] = _read_group(st, k, n, r, rejected)
             if k == 1:
-                n, rejected = data[1]["nodes"], data[1]["rejected"]
-                r = data[1]["normal"] + data[1]["attachment"] + data[1]["constraint"] - rejected
+                n, rejected, r = data[1]["nodes"], data[1]["rejected"], _modes(data[1])
             after = k
         except _Broken as exc:
             problems.append(Problem(str(exc), str(path), exc.line))
             # go on at the next record group from the offending line
             st.i, st.col = max(start, exc.line - 1 if exc.line else st.i), 0
-            while st.i < len(lines) and not _HEADER.match(lines[st.i]):
-                st.i += 1
+            next_header()
     for need in REQUIRED:
         if need not in seen:
             problems.append(Problem(f"record group {need} ({TITLES[need]}) is missing",
                                     str(path)))
     if problems:
         raise InputError(problems)
-    labels = data[2]
-    ints = all(re.fullmatch(r"[+-]?\d+", v) for v in labels)
-    return {"header": data[1], "nodes": np.array([int(v) for v in labels] if ints else labels),
-            "xyz": np.stack([data[5], data[6], data[7]], axis=1), "shapes": data[8],
-            "M": data[9], "K": data[10], "D": data.get(13),
-            "q0": data.get(3, np.zeros(r)), "qdot0": data.get(4, np.zeros(r)),
-            "lumped_mass": data.get(11), "inertia": data.get(12)}
+    return data, seen
 
 
 def _read_group(st: _Stream, k: int, n: int, r: int, rejected: int):
@@ -415,3 +495,134 @@ def _read_group(st: _Stream, k: int, n: int, r: int, rejected: int):
         v = st.numbers(13, what)
         return {"mass": float(v[0]), "center": v[1:4], "J": v[4:].reshape(3, 3)}
     raise _Broken(f"record group {k}: MBDyn 1.7.3 reads record groups 1-13 only", st.i)
+
+
+@dataclass(frozen=True)
+class MBDynCards:
+    """The main-input cards of one body in MBDyn: ``nodes`` go in ``begin: nodes``,
+    ``elements`` in ``begin: elements``; ``structural_nodes`` and ``joints`` are what they
+    add to ``begin: control data``. ``interface`` maps each exported FEM node id to the
+    label of the structural node clamped to it (the place for loads, joints, contact);
+    ``modal_node`` is the label of the body's modal node (None when clamped)."""
+
+    nodes: str
+    elements: str
+    structural_nodes: int
+    joints: int
+    interface: dict
+    modal_node: int | None
+
+
+def main_input(fem: str | Path, *, label: int = 1, interface=(), modal_node: int | None = None,
+               position=(0.0, 0.0, 0.0), orientation=None, damping="from file",
+               first_label: int | None = None, file_name: str | None = None) -> MBDynCards:
+    """The MBDyn main-input cards that put the body of ``fem`` (a file of
+    :func:`write_mbdyn_fem`) into a model: the ``modal`` joint ``label`` with every mode
+    of the file, its modal node if any, and a ``static`` structural node clamped to each
+    FEM node of ``interface`` (at the FEM node, oriented as the body, as MBDyn needs).
+
+    ``modal_node``: the label of a ``modal`` structural node carrying the body (it may
+    move; needs the inertia groups, 11 and/or 12, in the file); None: the element is
+    ``clamped``. ``position`` (3,) [m] and ``orientation`` (3, 3) (the FEM axes in the
+    global frame; default identity): where the FEM origin sits, and the modal node with
+    it (the FEM origin, never an ``origin node``: with record group 11 MBDyn shifts the
+    nodes by an origin but not group 12's centre of mass). ``interface``: FEM node ids,
+    or ``{id: label}``; labels run from ``first_label`` (default the next after
+    ``modal_node``, or 1). ``damping``: ``"from file"`` (record group 13, the body's
+    damping), ``None`` (none), a ratio ``z`` (MBDyn's ``single factor damping``,
+    ``2 z sqrt(k_i m_i)`` on each mode: for a file in ``coordinates="normal"``) or
+    ``(alpha, beta)`` [1/s, s] (Rayleigh ``alpha M + beta K``), the last two in place of
+    the file's. ``file_name``: how the card names the file (default ``fem`` as given;
+    MBDyn opens it relative to its working directory).
+
+    Loads on the interface nodes should start from zero (a ramp): with a load there at
+    the initial time MBDyn's initial-derivatives phase does not converge (a residual in
+    the interface position constraint that its iterations do not reduce).
+    """
+    fem = Path(fem)
+    outline = fem_outline(fem)
+    name = str(fem) if file_name is None else str(file_name)
+    R = _orientation(orientation)
+    x0 = _vector(position, "position")
+    problems = []
+    if '"' in name or "\n" in name:
+        problems.append(Problem("the file name has a quote or a line break", name))
+    if modal_node is not None and not outline["groups"] & {11, 12}:
+        problems.append(Problem("a body on a modal node needs its inertia: the file has "
+                                "neither record group 11 nor 12 (write it from a body with "
+                                "nodal masses)", str(fem)))
+    if damping == "from file" and 13 not in outline["groups"]:
+        problems.append(Problem("damping from file: the file has no record group 13 "
+                                "(write it with damping=, or give damping=None or "
+                                "(alpha, beta))", str(fem)))
+    pairs = _interface_labels(interface, modal_node, first_label)
+    at = {v: i for i, v in enumerate(outline["nodes"])}
+    for node in pairs:
+        if str(node) not in at:
+            problems.append(Problem(f"FEM node {node} is not in the file's node list "
+                                    "(record group 2)", str(fem), entity=f"node {node}"))
+    if problems:
+        raise InputError(problems)
+    rot = "eye" if np.array_equal(R, np.eye(3)) else "matr, " + _numbers(R.ravel())
+    nodes = []
+    if modal_node is not None:
+        nodes.append(f"structural: {modal_node}, modal, {_numbers(x0)}, {rot}, null, null;")
+    for node, mb in pairs.items():
+        x = x0 + R @ outline["xyz"][at[str(node)]]
+        nodes.append(f"structural: {mb}, static, {_numbers(x)}, {rot}, null, null;")
+    where = (str(modal_node) if modal_node is not None
+             else f"clamped, position, {_numbers(x0)}, orientation, {rot}")
+    card = [f"joint: {label}, modal, {where},", f"    {outline['modes']}, from file, "
+            f"{_damping_card(damping)},", f'    "{name}",', f"    {len(pairs)}"]
+    card += [f'    , "{node}", {mb}, null' for node, mb in pairs.items()]
+    return MBDynCards("\n".join(nodes) + "\n" if nodes else "",
+                      "\n".join(card) + ";\n", len(nodes), 1, dict(pairs), modal_node)
+
+
+def _interface_labels(interface, modal_node, first_label) -> dict:
+    if isinstance(interface, dict):
+        pairs = {int(k): int(v) for k, v in interface.items()}
+    else:
+        start = first_label if first_label is not None else (modal_node or 0) + 1
+        pairs = {int(k): start + i for i, k in enumerate(interface)}
+    labels = list(pairs.values()) + ([modal_node] if modal_node is not None else [])
+    if len(set(labels)) != len(labels) or min(labels, default=1) < 0:
+        raise InputError(f"MBDyn node labels must be distinct and not negative: {labels}")
+    if len(pairs) != len(list(interface)):
+        raise InputError("interface: a FEM node is given twice")
+    return pairs
+
+
+def _damping_card(damping) -> str:
+    if isinstance(damping, str) and damping == "from file":
+        return "damping from file"
+    if damping is None:
+        return "no damping"
+    v = np.asarray(damping, float) if not isinstance(damping, str) else np.array([np.nan])
+    if v.shape in ((), (2,)) and np.all(np.isfinite(v)) and np.all(v >= 0):
+        return (f"single factor damping, {_numbers(v)}" if v.shape == ()
+                else f"rayleigh damping, {_numbers(v)}")
+    raise InputError(f"damping {damping!r}: expected 'from file', None, a ratio of critical "
+                     "or (alpha [1/s], beta [s]), finite and not negative")
+
+
+def _orientation(R) -> np.ndarray:
+    if R is None:
+        return np.eye(3)
+    R = np.asarray(R, float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)) or not np.allclose(
+            R.T @ R, np.eye(3), rtol=0, atol=1e-9) or np.linalg.det(R) < 0:
+        raise InputError("orientation: expected a (3, 3) rotation matrix (orthonormal, "
+                         "determinant +1)")
+    return R
+
+
+def _vector(v, what) -> np.ndarray:
+    v = np.asarray(v, float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise InputError(f"{what}: expected three finite numbers [m]")
+    return v
+
+
+def _numbers(values) -> str:
+    return ", ".join(_ZERO.sub("0", f"{v + 0.0:.16e}") for v in np.ravel(values))

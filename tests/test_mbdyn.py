@@ -16,15 +16,13 @@ centre of mass and inertia about it) is the manual's ``modal-fem-format.tex``.
 
 import itertools
 import re
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 import scipy.linalg as la
 
 from catenary_io.errors import InputError
-from catenary_io.mbdyn import read_mbdyn_fem, write_mbdyn_fem
+from catenary_io.mbdyn import fem_outline, main_input, read_mbdyn_fem, write_mbdyn_fem
 from tests.lines import en50318_body
 
 FMAX = 20.0
@@ -244,32 +242,87 @@ def test_reader_rejects_what_mbdyn_rejects(reduced, tmp_path):
         read_mbdyn_fem(bad)
 
 
-@pytest.mark.skipif(shutil.which("mbdyn") is None,
-                    reason="no mbdyn executable on PATH (Debian 12 has no mbdyn package; "
-                           "MBDyn is built from source: https://www.mbdyn.org)")
-def test_mbdyn_runs_the_body_clamped(reduced, exported, tmp_path):
-    _, body, load_node, _, _ = reduced
+def test_normal_coordinates_are_the_same_body(reduced, tmp_path):
+    _, body, load_node, nodes, xyz = reduced
+    D = body.rayleigh_damping(0.02)
+    path = write_mbdyn_fem(tmp_path / "normal.fem", body, nodes, xyz, damping=D,
+                           coordinates="normal")
+    groups, order, _ = mbdyn_parse(path.read_text())
+    assert order == list(range(1, 14))
+    M, K, C = groups[9], groups[10], groups[13]
+    # diagonal exactly, as MBDyn checks (it prints a note for any off-diagonal term)
+    for A in (M, K, C):
+        assert not (A - np.diag(np.diag(A))).any()
+    assert np.array_equal(np.diag(M), np.ones(body.size))
+    want = body.frequencies()
+    np.testing.assert_allclose(np.sqrt(np.diag(K)) / (2 * np.pi), want, rtol=1e-12)
+    # Rayleigh damping a M + b K is a + b w^2 on each mass-normalised mode
+    a, b = np.linalg.lstsq(np.column_stack([np.ones(body.size), np.diag(K)]), np.diag(C),
+                           rcond=None)[0]
+    np.testing.assert_allclose(np.diag(C), a + b * np.diag(K), rtol=1e-9)
+    # the shapes are the body's modes at the nodes: the body's eigenvectors through its
+    # basis, up to each mode's sign (mass-normalised: the same length)
+    lam, V = la.eigh((body.K + body.K.T) / 2, (body.M + body.M.T) / 2)  # as written
+    node_pos = {int(i): p for p, i in enumerate(body.node_ids)}
+    k = node_pos[load_node]
+    rows = np.searchsorted(body.free_dofs, 6 * k + np.array([0, 2]))  # x, z: in plane
+    want_shape = (body.basis[rows] @ V).T  # (r, 2)
+    got = groups[8][:, list(nodes).index(load_node), [0, 2]]
+    sign = np.sign(np.sum(got * want_shape, axis=1))
+    np.testing.assert_allclose(got, sign[:, None] * want_shape, rtol=0,
+                               atol=1e-8 * np.abs(want_shape).max())
+
+
+def test_main_input_cards(reduced, exported, tmp_path):
+    _, body, load_node, nodes, _ = reduced
     path, (groups, _, _) = exported
-    (tmp_path / "line.fem").write_bytes(path.read_bytes())
+    outline = fem_outline(path)
+    assert outline["modes"] == body.size and outline["groups"] == frozenset(range(1, 14))
+    assert outline["nodes"] == groups[2]
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # 90 deg about z
+    x0 = np.array([10.0, 20.0, 0.5])
+    cards = main_input(path, modal_node=7, interface=[load_node, int(nodes[0])],
+                       position=x0, orientation=R, file_name="line.fem")
+    assert cards.interface == {load_node: 8, int(nodes[0]): 9}
+    assert (cards.structural_nodes, cards.joints) == (3, 1)
+    node_cards = [c for c in cards.nodes.split(";") if c.strip()]
+    words = [[w.strip() for w in c.split(",")] for c in node_cards]
+    assert [w[:2] for w in words] == [["structural: 7", "modal"], ["structural: 8", "static"],
+                                      ["structural: 9", "static"]]
     p = list(body.node_ids).index(load_node)
-    x, y, z = (f"{v:.16e}" for v in body.xyz[p])
-    (tmp_path / "line.mbd").write_text(f"""
-begin: data; problem: initial value; end: data;
-begin: initial value;
-    initial time: 0.; final time: 2.e-3; time step: 1.e-3;
-    max iterations: 20; tolerance: 1.e-6;
-end: initial value;
-begin: control data; structural nodes: 1; joints: 1; end: control data;
-begin: nodes;
-    structural: 1, static, {x}, {y}, {z}, eye, null, null;
-end: nodes;
-begin: elements;
-    joint: 1, modal, clamped, {body.size}, from file, damping from file, "line.fem",
-        1, "{load_node}", 1, null;
-end: elements;
-""")
-    run = subprocess.run(["mbdyn", "-f", "line.mbd", "-o", "out"], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
-    out = run.stdout + run.stderr
-    assert run.returncode == 0, out[-2000:]
-    assert not re.search(r"unhandled|bogus|parse error|incomplete input", out), out[-2000:]
+    np.testing.assert_allclose(np.array(words[1][2:5], float), x0 + R @ body.xyz[p],
+                               rtol=0, atol=1e-12)
+    assert words[1][5:15] == ["matr"] + [f"{v:.16e}".replace("0.0000000000000000e+00", "0")
+                                         for v in R.ravel()] and words[0][-2:] == ["null"] * 2
+    joint = " ".join(cards.elements.split())
+    assert joint.startswith(f'joint: 1, modal, 7, {body.size}, from file, damping from file, '
+                            f'"line.fem", 2 , "{load_node}", 8, null , "{nodes[0]}", 9, null;')
+    clamped = main_input(path, interface={load_node: 3}, damping=(0.1, 0.002))
+    assert clamped.modal_node is None and clamped.structural_nodes == 1
+    assert "clamped, position, 0, 0, 0, orientation, eye," in clamped.elements
+    assert f'rayleigh damping, 1.0000000000000001e-01, 2.0000000000000000e-03,\n    "{path}"' \
+        in clamped.elements
+    assert "single factor damping, 5.0000000000000000e-01," in main_input(
+        path, damping=0.5).elements
+
+
+def test_main_input_refuses_what_mbdyn_would(reduced, tmp_path):
+    _, body, load_node, nodes, xyz = reduced
+    bare = write_mbdyn_fem(tmp_path / "bare.fem", body, nodes[:3], xyz[:3], all_masses=False)
+    text = bare.read_text()
+    start = text.index("** RECORD GROUP 12")
+    no_inertia = tmp_path / "no_inertia.fem"
+    no_inertia.write_text(text[:start] + text[text.index("** END OF FILE"):])
+    with pytest.raises(InputError) as info:
+        main_input(no_inertia, modal_node=1, interface=[load_node])
+    messages = [p.message for p in info.value.problems]
+    assert any("neither record group 11 nor 12" in m for m in messages)
+    assert any("no record group 13" in m for m in messages)  # damping from file
+    assert any(f"FEM node {load_node} is not in the file" in m for m in messages)
+    assert all(p.file == str(no_inertia) for p in info.value.problems)
+    for bad in ({"orientation": np.diag([1.0, 1.0, -1.0])}, {"orientation": 2 * np.eye(3)},
+                {"position": (0.0, np.nan, 0.0)}, {"damping": (-1.0, 0.0)},
+                {"damping": "rayleigh"}, {"interface": {int(nodes[0]): 1, int(nodes[1]): 1}},
+                {"file_name": 'a"b.fem'}):
+        with pytest.raises(InputError):
+            main_input(bare, **({"damping": None} | bad))
