@@ -124,6 +124,11 @@ class DeckIndex:
                 return file, number
         return None, None
 
+    def case_problem(self, message: str, key: str) -> Problem:
+        """A problem at the case control line selecting ``key`` (LOAD, SPC, TEMP...)."""
+        file, line = self.case_line(rf"{key}\w*\s*(\(|=)")
+        return Problem(message, file or self.end[0], line, field=key)
+
     def problem(self, message: str, card: str, ident=None, *, field: str | None = None,
                 entity: str | None = None, nth: int = 0, second=None) -> Problem:
         file, line = self.where(card, ident, nth, second)
@@ -319,6 +324,12 @@ def _locate(ix: DeckIndex, exc: Exception, printed: str = "") -> Problem:
     old and new card, or in what it printed: ``problem adding [...]``), its id, and the
     field number."""
     text = str(exc)
+    if type(exc).__name__ == "MissingDeckSections":  # where its sections should have ended
+        missing = text.split("missing:", 1)[-1]
+        what = ("no CEND: the executive control runs on to here" if "Case Control" in missing
+                else "no BEGIN BULK that pyNastran reads (the bulk data starts nowhere)")
+        file, line = ix.bulk or ix.end
+        return Problem(f"malformed deck: {what}", file, line)
     card = ident = None
     shown = r"\[\s*'([A-Za-z][A-Za-z0-9]*)\*?'\s*,\s*'?\s*([^',\]]*)"
     m = re.search("card=" + shown, text) or re.search("problem adding " + shown, printed)
@@ -336,9 +347,11 @@ def _locate(ix: DeckIndex, exc: Exception, printed: str = "") -> Problem:
     number = re.search(r"\(field #(\d+)\)", text)
     first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
     message = f"malformed deck ({type(exc).__name__}: {first[:160]})"
-    quoted = [c for c in ix.case if c[2].upper() in text.upper()]
-    if card is None and quoted:  # a case control line pyNastran quotes (the longest)
-        file, line, _ = max(quoted, key=lambda c: len(c[2]))
+    parsing = _case_line_parsed(exc)
+    quoted = [c for c in ix.case if c[2].upper() in text.upper()
+              or (parsing and c[2].upper() == parsing.upper())]
+    if card is None and quoted:  # the case control line pyNastran parsed or quotes
+        file, line, _ = quoted[-1] if parsing else max(quoted, key=lambda c: len(c[2]))
         return Problem(message, file, line)
     if card is None:
         named = [w for w in re.findall(r"\b([A-Z][A-Z0-9]{2,})\b", text) if w in ix.cards]
@@ -348,6 +361,19 @@ def _locate(ix: DeckIndex, exc: Exception, printed: str = "") -> Problem:
     file, line = ix.where(card, ident, nth)
     field_name = f"{card} field {number.group(1)}" if number else card
     return Problem(message, file or ix.end[0], line, field=field_name)
+
+
+def _case_line_parsed(exc: Exception) -> str | None:
+    """The case control line pyNastran's case control reader was on when it raised (its
+    ``line`` in the traceback; a repeated SUBCASE names no line), stripped."""
+    tb, found = exc.__traceback__, None
+    while tb is not None:
+        line = tb.tb_frame.f_locals.get("line")
+        if tb.tb_frame.f_code.co_filename.endswith("case_control_deck.py") and \
+                isinstance(line, str):
+            found = line.split("$")[0].strip()
+        tb = tb.tb_next
+    return found or None
 
 
 _IDS = ("eid", "nid", "pid", "mid", "sid", "nlparm_id", "lid", "conid", "tid")
@@ -418,11 +444,6 @@ class _Analysis:
     has_case_control: bool
     ix: DeckIndex
 
-    def case_problem(self, message: str, key: str) -> Problem:
-        """A problem at the case control line selecting ``key`` (LOAD, SPC, TEMP...)."""
-        file, line = self.ix.case_line(rf"{key}\w*\s*(\(|=)")
-        return Problem(message, file or self.ix.end[0], line, field=key)
-
 
 def _analysis(bdf, ix: DeckIndex, notes: list[str]) -> _Analysis:
     """The static subcase's selections (the first subcase with a LOAD)."""
@@ -436,7 +457,14 @@ def _analysis(bdf, ix: DeckIndex, notes: list[str]) -> _Analysis:
     chosen = next((s for s in subs if "LOAD" in s.params), subs[0])
 
     def value(key):  # pyNastran's own names (TEMP(INIT) -> TEMPERATURE(INITIAL), ...)
-        return int(chosen.params[key][0]) if key in chosen.params else None
+        if key not in chosen.params:
+            return None
+        raw = chosen.params[key][0]
+        try:
+            return int(raw)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(ix.case_problem(f"{key} = {raw} is not a set id (an integer)",
+                                             key.split("(")[0])) from None
 
     temp_load = value("TEMPERATURE(LOAD)")
     if temp_load is None and "TEMPERATURE(BOTH)" in chosen.params:
@@ -455,8 +483,8 @@ def _selected_loads(bdf, an: _Analysis) -> list[tuple[object, float]]:
     if an.load is None:
         return []
     if an.load not in bdf.load_combinations and an.load not in bdf.loads:
-        raise InputError(an.case_problem(f"the case control selects LOAD = {an.load}, which "
-                                         "is not in the deck", "LOAD"))
+        raise InputError(an.ix.case_problem(f"the case control selects LOAD = {an.load}, "
+                                            "which is not in the deck", "LOAD"))
     out = []
     if an.load in bdf.load_combinations:
         for combo in bdf.load_combinations[an.load]:
@@ -484,8 +512,8 @@ def _element_temperatures(bdf, sid: int | None, eids: np.ndarray, grid_ids: np.n
     tempd = bdf.tempds.get(sid)
     default = float(tempd.temperature) if tempd is not None else None
     if not grid_t and not element_t and default is None:
-        raise InputError(an.case_problem(f"{where} selects temperature set {sid}, which has "
-                                         "no TEMP, TEMPD or TEMPRB card", "TEMP"))
+        raise InputError(an.ix.case_problem(f"{where} selects temperature set {sid}, which "
+                                            "has no TEMP, TEMPD or TEMPRB card", "TEMP"))
     out = np.empty(len(eids))
     for k, (e, (a, b)) in enumerate(zip(eids, grid_ids, strict=True)):
         if int(e) in element_t:
@@ -922,8 +950,8 @@ def _constraints(bdf, an, nids) -> Constraints:
         if ps:
             fixed[n] = np.array([str(k) in ps for k in range(1, 7)])
     if an.spc is not None and an.spc not in bdf.spcs and an.spc not in bdf.spcadds:
-        raise InputError(an.case_problem(f"the case control selects SPC = {an.spc}, which is "
-                                         "not in the deck", "SPC"))
+        raise InputError(an.ix.case_problem(f"the case control selects SPC = {an.spc}, which "
+                                            "is not in the deck", "SPC"))
     # Nastran applies only the selected set (a deck without case control: every set)
     sets = set(bdf.spcs) if not an.has_case_control else (
         set() if an.spc is None else _spc_sets(bdf, an.spc))
