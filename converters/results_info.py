@@ -64,8 +64,33 @@ def body_info(path: Path) -> dict:
                      "frequencies_hz": f.tolist(),
                      "fixed_interface_hz": b.fixed_interface_hz.tolist(),
                      "regulated_scales": None if b.sample_scales is None
-                     else b.sample_scales.tolist()},
+                     else b.sample_scales.tolist(),
+                     "checks": {k: v.tolist() if isinstance(v, np.ndarray) else
+                                v.item() if isinstance(v, np.generic) else v
+                                for k, v in b.checks.items()},
+                     "checks_text": checks_text(b)},
             "static": [], "modes": [], "matrices": []}
+
+
+def checks_text(body) -> str:
+    """The checks stored with a body in words: a single body's (against the full model),
+    or for a body of a chain its place and the joined chain's."""
+    c = body.checks
+    if "chain_body" in c:
+        x0, x1 = (float(v) for v in c.get("extent_m", (np.nan, np.nan)))
+        text = f"body {c['chain_body']} of a chain of {c['chain_bodies']}, x {x0:.1f}-{x1:.1f} m"
+        if "chain_max_frequency_error" in c:
+            text += (f"; the joined chain: {c['chain_full_modes_below_fmax']} modes below "
+                     f"{c['fmax_hz']:g} Hz within {100 * c['chain_max_frequency_error']:.3g} % "
+                     f"(pairs by MAC), static deflection within "
+                     f"{100 * c.get('chain_static_deflection_error', np.nan):.2g} %, mass "
+                     f"{c.get('chain_mass_error', np.nan):.1e} from the model's")
+        return text
+    if "max_frequency_error" in c and "interface_dof" in c:
+        from converters.reduce import summary
+
+        return summary(body)
+    return ""
 
 
 def interaction_info(path: Path) -> dict:
@@ -101,6 +126,8 @@ def format_results_info(d: dict) -> str:
         if b["regulated_scales"]:
             s = b["regulated_scales"]
             lines.append(f"regulated   {len(s)} tension scales {s[0]:g} to {s[-1]:g}")
+        if b.get("checks_text"):
+            lines.append(f"checks      {b['checks_text']}")
     if "interaction" in d:
         r = d["interaction"]
         lines.append(f"interaction {r['speed_kmh']} km/h, {r['steps']} steps, t = "

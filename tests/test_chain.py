@@ -129,6 +129,11 @@ def test_chain_folder_reads_in_plain_json_and_hdf5(tmp_path):
             for k in (a, b):
                 keys = [(i["node"], i["component"]) for i in data["bodies"][k]["interface"]]
                 assert all((n["node"], comp) in keys for comp in n["components"])
+    # the checks in the words of `catenary info BODY.h5`
+    from converters.results_info import format_results_info, results_info
+
+    text = format_results_info(results_info(folder / "body_02.h5"))
+    assert f"body 2 of a chain of {len(ch.bodies)}" in text and "the joined chain" in text
     back = read_chain(folder)
     K0, M0 = ch.assemble()
     K1, M1 = back.assemble()
