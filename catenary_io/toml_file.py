@@ -135,9 +135,9 @@ def parse_toml(text: str, src: str) -> TomlFile:
         # "at end of document": the last line
         line = int(at.group(1)) if at else max(text.count("\n") + (not text.endswith("\n")), 1)
         raise InputError(Problem(f"not valid TOML: {exc}", src, line)) from None
-    except ValueError as exc:  # e.g. an integer of more digits than Python converts
-        raise InputError(Problem(f"not valid TOML: {exc}", src, _line_of_long_number(text)))\
-            from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise InputError(Problem("a number with over 4300 digits (more than Python reads)",
+                                 src, _line_of_long_number(text))) from None
     return TomlFile(data, src, key_lines(text))
 
 
