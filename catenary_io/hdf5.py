@@ -33,6 +33,7 @@ entity-major)::
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -122,6 +123,37 @@ def max_array_bytes() -> int:
     except ValueError:
         raise InputError(Problem(f"{MAX_ARRAY_BYTES_VARIABLE}={raw!r} is not a number of "
                                  "bytes", field=MAX_ARRAY_BYTES_VARIABLE)) from None
+
+
+@contextlib.contextmanager
+def memory_capped(path: Path, what: str):
+    """Run a third-party reader (pyNastran) on ``path`` with at most the read budget (or
+    8 times the file's size) of address space more than the process holds now: a damaged
+    header makes it allocate what the header says (a mutated OP2 matrix record took
+    12 GB). A reader that needs more raises FormatError naming the file and the budget.
+    The cap (RLIMIT_AS) is the process's while the reader runs; where ``resource`` or
+    /proc is missing (not Linux), there is none."""
+    try:
+        import resource
+
+        with open("/proc/self/statm") as fh:
+            held = int(fh.read().split()[0]) * resource.getpagesize()
+    except (ImportError, OSError, ValueError):
+        yield
+        return
+    budget = max(max_array_bytes(), 8 * path.stat().st_size)
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    cap = min(c for c in (held + budget, soft, hard) if c != resource.RLIM_INFINITY)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    try:
+        yield
+    except MemoryError:
+        raise FormatError(Problem(f"reading this {what} needs more memory than the read "
+                                  f"budget of {budget:.3g} bytes (a damaged size in the file? "
+                                  f"raise it with {MAX_ARRAY_BYTES_VARIABLE})", str(path))
+                          ) from None
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
 
 
 def _hangs_in_global_heap(path: Path) -> int | None:

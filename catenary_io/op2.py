@@ -112,13 +112,17 @@ def read_op2(path: str | Path) -> Op2Results:
         raise InputError(Problem("file not found", str(path)))
     from pyNastran.f06.errors import FatalError
 
+    from catenary_io.hdf5 import memory_capped
+
     op2 = OP2(debug=False, log=_quiet_log())
     fatal = False
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # pyNastran prints on odd tables
-            op2.read_op2(str(path), skip_undefined_matrices=False)
+        with memory_capped(path, "OP2 file"), contextlib.redirect_stdout(io.StringIO()):
+            op2.read_op2(str(path), skip_undefined_matrices=False)  # (it prints on odd tables)
     except FatalError:
         fatal = True  # Nastran wrote a FATAL marker; keep what precedes it
+    except (FormatError, MemoryError):
+        raise
     except Exception as exc:  # pyNastran raises many types on a broken file
         raise FormatError(Problem(f"not a readable OP2 file ({type(exc).__name__}: "
                                   f"{str(exc)[:120]})", str(path))) from None

@@ -24,7 +24,7 @@ import numpy as np
 
 from catenary_io.atomic import atomic_path
 from catenary_io.errors import FormatError, InputError, Problem
-from catenary_io.hdf5 import MAX_ARRAY_BYTES_VARIABLE, max_array_bytes
+from catenary_io.hdf5 import MAX_ARRAY_BYTES_VARIABLE, max_array_bytes, memory_capped
 
 FORMS = {"square": 1, "rectangular": 2, "symmetric": 6}
 WORDS = {1: 1, 2: 2, 3: 2, 4: 4}  # per value of each TYPE (RS, RD, CS, CD)
@@ -61,8 +61,10 @@ def _read_binary(path: Path) -> dict:
     from pyNastran.op4.op4 import read_op4 as _read
 
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # pyNastran prints on odd records
-            matrices = _read(str(path), log=get_logger(level="error"))
+        with memory_capped(path, "OP4 file"), contextlib.redirect_stdout(io.StringIO()):
+            matrices = _read(str(path), log=get_logger(level="error"))  # (it prints)
+    except (FormatError, MemoryError):
+        raise
     except Exception as exc:  # pyNastran raises many kinds on broken files
         raise FormatError(Problem(f"not a readable OP4 file ({type(exc).__name__}: "
                                   f"{str(exc)[:120]})", str(path))) from None
