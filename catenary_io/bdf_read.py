@@ -319,61 +319,65 @@ _PRINTED_CARD = re.compile(r"^([A-Z][A-Z0-9]*)\*?[ ,]+([-+]?\d+)", re.MULTILINE)
 
 
 def _locate(ix: DeckIndex, exc: Exception, printed: str = "") -> Problem:
-    """Name the card, line and field of a pyNastran parse error from its message: the
-    card as pyNastran shows it (``card=['GRID', '7', ...]``, or printed, as a duplicate's
-    old and new card, or in what it printed: ``problem adding [...]``), its id, and the
-    field number."""
+    """Name the line (and card and field) of a pyNastran parse error (see
+    :func:`_failed_at`)."""
     text = str(exc)
+    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+    message = f"malformed deck ({type(exc).__name__}: {first[:160]})"
     if type(exc).__name__ == "MissingDeckSections":  # where its sections should have ended
         missing = text.split("missing:", 1)[-1]
         what = ("no CEND: the executive control runs on to here" if "Case Control" in missing
                 else "no BEGIN BULK that pyNastran reads (the bulk data starts nowhere)")
         file, line = ix.bulk or ix.end
         return Problem(f"malformed deck: {what}", file, line)
-    card = ident = None
-    shown = r"\[\s*'([A-Za-z][A-Za-z0-9]*)\*?'\s*,\s*'?\s*([^',\]]*)"
-    m = re.search("card=" + shown, text) or re.search("problem adding " + shown, printed)
-    nth = 0
-    cards = [c for c in _PRINTED_CARD.findall(text) if c[0] in ix.cards]
-    failing = _failing_card(exc)
-    if len(cards) > 1:  # a duplicate: pyNastran prints the old card, then the new one
-        (card, ident), nth = cards[-1], len(cards) - 1
-    elif failing is not None:
-        card, ident = failing
-    elif m:
-        card, ident = m.group(1).upper(), m.group(2)
-    elif cards:
-        card, ident = cards[0]
+    file, line, card = _failed_at(ix, exc, text, printed)
     number = re.search(r"\(field #(\d+)\)", text)
-    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
-    message = f"malformed deck ({type(exc).__name__}: {first[:160]})"
-    parsing = _case_line_parsed(exc)
-    quoted = [c for c in ix.case if c[2].upper() in text.upper()
-              or (parsing and c[2].upper() == parsing.upper())]
-    if card is None and quoted:  # the case control line pyNastran parsed or quotes
-        file, line, _ = quoted[-1] if parsing else max(quoted, key=lambda c: len(c[2]))
-        return Problem(message, file, line)
-    if card is None:
-        named = [w for w in re.findall(r"\b([A-Z][A-Z0-9]{2,})\b", text) if w in ix.cards]
-        if not named:
-            return Problem(message, ix.end[0], None)
-        card = named[0]
-    file, line = ix.where(card, ident, nth)
-    field_name = f"{card} field {number.group(1)}" if number else card
+    field_name = f"{card} field {number.group(1)}" if card and number else card
     return Problem(message, file or ix.end[0], line, field=field_name)
 
 
-def _case_line_parsed(exc: Exception) -> str | None:
-    """The case control line pyNastran's case control reader was on when it raised (its
-    ``line`` in the traceback; a repeated SUBCASE names no line), stripped."""
+def _failed_at(ix: DeckIndex, exc: Exception, text: str, printed: str):
+    """(file, line, card) of what pyNastran failed on, from the most to the least
+    precise: a duplicate it prints (the old card, then the new one), the card it was
+    adding or validating (in the traceback), the card it quotes (``card=['GRID', '7',
+    ...]``, ``problem adding [...]``), the lines of the card it was reading or the case
+    control line it was on (in the traceback, or quoted), a card it names."""
+    cards = [c for c in _PRINTED_CARD.findall(text) if c[0] in ix.cards]
+    if len(cards) > 1:
+        return (*ix.where(cards[-1][0], cards[-1][1], len(cards) - 1), cards[-1][0])
+    shown = r"\[\s*'([A-Za-z][A-Za-z0-9]*)\*?'\s*,\s*'?\s*([^',\]]*)"
+    m = re.search("card=" + shown, text) or re.search("problem adding " + shown, printed)
+    found = _failing_card(exc) or ((m.group(1).upper(), m.group(2)) if m else None) or \
+        (cards[0] if cards else None)
+    if found and ix.where(*found)[1] is not None:
+        return (*ix.where(*found), found[0])
+    raw = _local_in_traceback(exc, "card_lines", list)
+    raw = raw[0] if raw and isinstance(raw[0], str) else None
+    hit = next(((f, n + 1) for f, lines in ix.text.items() for n, ln in enumerate(lines)
+                if raw and ln.rstrip() == raw.rstrip()), None)
+    if hit:
+        return (*hit, None)
+    parsing = _local_in_traceback(exc, "line", str, "case_control_deck.py")
+    parsing = parsing.split("$")[0].strip() if parsing else None
+    quoted = [c for c in ix.case if c[2].upper() in text.upper()
+              or (parsing and c[2].upper() == parsing.upper())]
+    if quoted:  # the last of a repeated line: the repetition is the problem
+        file, line, _ = quoted[-1] if parsing else max(quoted, key=lambda c: len(c[2]))
+        return file, line, None
+    named = [w for w in re.findall(r"\b([A-Z][A-Z0-9]{2,})\b", text) if w in ix.cards]
+    return (*ix.where(named[0]), named[0]) if named else (None, None, None)
+
+
+def _local_in_traceback(exc: Exception, name: str, kind: type, in_file: str = ""):
+    """The deepest value of local ``name`` (of type ``kind``) in the traceback of ``exc``
+    (in frames of a file ending with ``in_file``)."""
     tb, found = exc.__traceback__, None
     while tb is not None:
-        line = tb.tb_frame.f_locals.get("line")
-        if tb.tb_frame.f_code.co_filename.endswith("case_control_deck.py") and \
-                isinstance(line, str):
-            found = line.split("$")[0].strip()
+        value = tb.tb_frame.f_locals.get(name)
+        if isinstance(value, kind) and tb.tb_frame.f_code.co_filename.endswith(in_file):
+            found = value
         tb = tb.tb_next
-    return found or None
+    return found
 
 
 _IDS = ("eid", "nid", "pid", "mid", "sid", "nlparm_id", "lid", "conid", "tid")
