@@ -292,9 +292,10 @@ def write_mbdyn_fem(path: str | Path, body, node_ids, xyz, damping=None, title="
 
 
 _HEADER = re.compile(r"\*\* RECORD GROUP \s*([+-]?\d+)")
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+# possessive: a damaged 200 000-digit token must not backtrack (quadratic: minutes)
+_NUMBER = re.compile(r"[+-]?+(?:\d++\.?+\d*+|\.\d++)(?:[eE][+-]?+\d++)?+")
 _NUMBERS = re.compile(f"{_NUMBER.pattern}(?: {_NUMBER.pattern})*")
-_COUNT = re.compile(r"\+?\d+")
+_COUNT = re.compile(r"\+?\d{1,9}")  # MBDyn reads counts into 32-bit unsigned ints
 
 
 class _Broken(Exception):
@@ -311,6 +312,7 @@ class _Stream:
 
     def __init__(self, lines):
         self.lines, self.i, self.col = lines, 0, 0
+        self.where: list[int] = []
 
     def line(self) -> str | None:
         if self.i >= len(self.lines):
@@ -344,20 +346,27 @@ class _Stream:
         return out, where
 
     def numbers(self, count: int, what: str) -> np.ndarray:
+        """``count`` numbers; ``self.where`` keeps the (1-based) line of each."""
         toks, where = self.tokens(count, what)
+        self.where = where
         text = " ".join(toks)
         if count and not _NUMBERS.fullmatch(text):
             for tok, line in zip(toks, where, strict=True):
                 if not _NUMBER.fullmatch(tok):
                     hint = " (MBDyn reads no comment here)" if tok.startswith("*") else ""
                     raise _Broken(f"{what}: {tok[:20]!r} is not a number{hint}", line)
-        return np.array(toks, float)
+        values = np.array(toks, float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if len(bad):  # C++ >> fails on a number beyond a double's range
+            raise _Broken(f"{what}: {toks[bad[0]][:20]!r} is beyond the range of a double",
+                          where[bad[0]])
+        return values
 
     def counts(self, count: int, what: str) -> list[int]:
         toks, where = self.tokens(count, what)
         for tok, line in zip(toks, where, strict=True):
             if not _COUNT.fullmatch(tok):
-                raise _Broken(f"{what}: {tok[:20]!r} is not a count", line)
+                raise _Broken(f"{what}: {tok[:20]!r} is not a count (0 to 999999999)", line)
         return [int(t) for t in toks]
 
 
@@ -374,7 +383,7 @@ def read_mbdyn_fem(path: str | Path) -> dict:
     data, _ = _walk(Path(path), None)
     r = _modes(data[1])
     labels = data[2]
-    ints = all(re.fullmatch(r"[+-]?\d+", v) for v in labels)
+    ints = all(re.fullmatch(r"[+-]?\d{1,18}", v) for v in labels)  # int64 ids, else words
     return {"header": data[1], "nodes": np.array([int(v) for v in labels] if ints else labels),
             "xyz": np.stack([data[5], data[6], data[7]], axis=1), "shapes": data[8],
             "M": data[9], "K": data[10], "D": data.get(13),
@@ -399,12 +408,19 @@ def _walk(path: Path, parse: set[int] | None) -> tuple[dict, set[int]]:
     """``({group: values}, groups present)`` of the file as MBDyn walks it; the values of
     the groups in ``parse`` only (None: all), the others skipped to the next header."""
     try:
-        lines = path.read_text("utf-8").splitlines()
-    except (FileNotFoundError, IsADirectoryError, UnicodeDecodeError) as exc:
+        raw = path.read_bytes()
+        text = raw.decode("utf-8")
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
         raise FormatError(Problem(f"cannot read ({exc.__class__.__name__})", str(path))) from None
+    except UnicodeDecodeError as exc:
+        raise FormatError(Problem("not UTF-8 text", str(path),
+                                  raw.count(b"\n", 0, exc.start) + 1)) from None
+    lines = text.split("\n")  # as getline: only a line feed ends a line
+    if lines[-1] == "":
+        lines.pop()
     if not any(line.startswith("** RECORD GROUP ") for line in lines):
         raise FormatError(Problem("not an MBDyn FEM file (no '** RECORD GROUP' line)",
-                                  str(path)))
+                                  str(path), 1))
     st = _Stream(lines)
     problems: list[Problem] = []
     data: dict = {}
@@ -455,8 +471,8 @@ def _walk(path: Path, parse: set[int] | None) -> tuple[dict, set[int]]:
             next_header()
     for need in REQUIRED:
         if need not in seen:
-            problems.append(Problem(f"record group {need} ({TITLES[need]}) is missing",
-                                    str(path)))
+            problems.append(Problem(f"record group {need} ({TITLES[need]}) is missing "
+                                    "(MBDyn stops reading here)", str(path), st.i or 1))
     if problems:
         raise InputError(problems)
     return data, seen
@@ -469,8 +485,13 @@ def _read_group(st: _Stream, k: int, n: int, r: int, rejected: int):
         st.line()  # MBDyn discards one line here
         rev = st.tokens(1, what)[0][0]
         c = st.counts(5, what)
-        return {"revision": rev, "nodes": c[0], "normal": c[1], "attachment": c[2],
-                "constraint": c[3], "rejected": c[4]}
+        header = {"revision": rev, "nodes": c[0], "normal": c[1], "attachment": c[2],
+                  "constraint": c[3], "rejected": c[4]}
+        if c[0] < 1 or _modes(header) < 1:
+            raise _Broken(f"{what}: {c[0]} nodes and {_modes(header)} modes (normal + "
+                          "attachment + constraint - rejected): MBDyn needs one of each at "
+                          "least", st.i + 1)
+        return header
     if k == 2:
         return st.tokens(n, what)[0]
     if k in (3, 4):
@@ -488,11 +509,26 @@ def _read_group(st: _Stream, k: int, n: int, r: int, rejected: int):
             st.line()  # the rest of the mode's last line
         return np.array(modes[rejected:]).reshape(r, n, 6)
     if k in (9, 10, 13):
-        return st.numbers(r * r, what).reshape(r, r)
+        A = st.numbers(r * r, what).reshape(r, r)
+        i, j = np.nonzero(np.tril(A != A.T))
+        if len(i):  # MBDyn warns: M, K and D are symmetric
+            raise _Broken(f"{what}: row {i[0] + 1}, column {j[0] + 1} is {A[i[0], j[0]]!r}, "
+                          f"its mirror {A[j[0], i[0]]!r}: a symmetric matrix expected",
+                          st.where[r * i[0] + j[0]])
+        return A
     if k == 11:
-        return st.numbers(6 * n, what).reshape(n, 6)
+        m = st.numbers(6 * n, what).reshape(n, 6)
+        # MBDyn takes the first mass and warns where the other two differ; none negative
+        bad = np.flatnonzero((m[:, 1] != m[:, 0]) | (m[:, 2] != m[:, 0]) | np.any(m < 0, 1))
+        if len(bad):
+            raise _Broken(f"{what}: node {bad[0] + 1}'s masses {m[bad[0], :3].tolist()} "
+                          "and inertias: three equal masses and no negative value expected",
+                          st.where[6 * bad[0]])
+        return m
     if k == 12:
         v = st.numbers(13, what)
+        if v[0] < 0:
+            raise _Broken(f"{what}: a negative total mass {v[0]}", st.where[0])
         return {"mass": float(v[0]), "center": v[1:4], "J": v[4:].reshape(3, 3)}
     raise _Broken(f"record group {k}: MBDyn 1.7.3 reads record groups 1-13 only", st.i)
 

@@ -20,10 +20,13 @@ import re
 import numpy as np
 import pytest
 import scipy.linalg as la
+from hypothesis import given
+from hypothesis import strategies as st
 
 from catenary_io.errors import InputError
 from catenary_io.mbdyn import fem_outline, main_input, read_mbdyn_fem, write_mbdyn_fem
-from tests.lines import en50318_body
+from tests.fuzz import FUZZ, byte_mutation, refused_or_valid, text_mutation
+from tests.lines import en50318_body, straight_wire
 
 FMAX = 20.0
 BUFSIZ = 8192
@@ -326,3 +329,105 @@ def test_main_input_refuses_what_mbdyn_would(reduced, tmp_path):
                 {"file_name": 'a"b.fem'}):
         with pytest.raises(InputError):
             main_input(bare, **({"damping": None} | bad))
+
+
+def small_body_file(path):
+    """A small body's file at ``path`` (a 10 m wire, one interface DOF, every record
+    group): the start of the property tests."""
+    from solvers.reduction import craig_bampton, interface_dofs
+    from solvers.statics import solve_static
+
+    model = straight_wire(10.0, 10e3, h=1.0, gravity=9.81, points=((5.0, "dropper"),))
+    mid = model.points.node[model.points.role == "dropper"]
+    body = craig_bampton(model, solve_static(model), interface_dofs(model, mid, (2,)), 12.0)
+    return write_mbdyn_fem(path, body, body.node_ids, body.xyz,
+                           damping=body.rayleigh_damping(0.02))
+
+
+@pytest.fixture(scope="module")
+def small_fem(tmp_path_factory):
+    return small_body_file(tmp_path_factory.mktemp("small") / "small.fem").read_text()
+
+
+def refused_or_read(path):
+    """The file through the reader and the outline: refused by both, or read by both with
+    the invariants MBDyn needs (sizes agreeing with the header, finite numbers)."""
+    got = refused_or_valid(read_mbdyn_fem, path, line=True)
+    outline = refused_or_valid(fem_outline, path, line=True)
+    if got is None:
+        return
+    assert outline is not None  # what the whole reader takes, the outline takes
+    n, r = len(got["nodes"]), got["M"].shape[0]
+    assert n >= 1 and r >= 1 and outline["modes"] == r and len(outline["nodes"]) == n
+    shapes = {"xyz": (n, 3), "shapes": (r, n, 6), "M": (r, r), "K": (r, r), "q0": (r,),
+              "qdot0": (r,)}
+    for key, shape in shapes.items():
+        assert got[key].shape == shape and np.all(np.isfinite(got[key])), key
+    for key in ("D", "lumped_mass"):
+        if got[key] is not None:
+            assert np.all(np.isfinite(got[key])), key
+
+
+@FUZZ
+@given(data=st.data())
+def test_damaged_text_is_refused_at_its_line(small_fem, tmp_path, data):
+    path = tmp_path / "damaged.fem"
+    path.write_text(data.draw(text_mutation(small_fem)), encoding="utf-8")
+    refused_or_read(path)
+
+
+@FUZZ
+@given(data=st.data())
+def test_damaged_bytes_are_refused_at_their_line(small_fem, tmp_path, data):
+    path = tmp_path / "damaged.fem"
+    path.write_bytes(data.draw(byte_mutation(small_fem.encode())))
+    refused_or_read(path)
+
+
+def test_reader_refuses_the_damage_fuzzing_found(small_fem, tmp_path):
+    """One case per defect class the property tests and MBDyn's echo found."""
+    import time
+
+    path = tmp_path / "bad.fem"
+
+    def refused(text, match):
+        path.write_text(text)
+        start = time.perf_counter()
+        with pytest.raises(InputError, match=match) as info:
+            read_mbdyn_fem(path)
+        assert time.perf_counter() - start < 2.0 and info.value.line is not None
+        return info.value
+
+    lines = small_fem.splitlines(keepends=True)
+    at = {k: next(i for i, s in enumerate(lines) if s.startswith(f"** RECORD GROUP {k},"))
+          for k in (1, 5, 10, 11)}
+
+    def edit(k, offset, new):  # replace the line ``offset`` after group k's header
+        out = list(lines)
+        out[at[k] + offset] = new
+        return "".join(out)
+
+    # a 200 000-digit token ending in a letter (the number pattern backtracked: minutes)
+    refused(edit(5, 2, "1" + "9" * 200_000 + "x\n"), "is not a number")
+    # beyond a double (C++ >> fails; float() gave inf)
+    assert refused(edit(5, 2, "1e400\n"), "beyond the range of a double").line == at[5] + 3
+    # unequal masses (MBDyn warns and takes the first), a negative one
+    refused(edit(11, 1, "1.0 1.0 2.0 0 0 0\n"), "three equal masses")
+    refused(edit(11, 1, "-1.0 -1.0 -1.0 0 0 0\n"), "no negative value")
+    # an asymmetric stiffness matrix (MBDyn warns)
+    row = lines[at[10] + 1].split()
+    row[1] = "1.5"
+    assert refused(edit(10, 1, " ".join(row) + "\n"), r"row 2, column 1 .* its mirror 1.5: a "
+                   "symmetric matrix").line == at[10] + 3
+    # no modes left after the rejected ones, a count past 32 bits
+    refused(edit(1, 2, "REV0 11 3 0 0 3\n"), "MBDyn needs one of each")
+    refused(edit(1, 2, "REV0 99999999999 3 0 0 0\n"), "is not a count")
+    # an empty file: refused at line 1; a group missing: where MBDyn stops reading
+    assert refused("", "not an MBDyn FEM file").line == 1
+    head = small_fem.index("** RECORD GROUP 10")
+    gone = refused(small_fem[:head], r"record group 10 \(MODAL STIFFNESS MATRIX\) is missing")
+    assert gone.line == small_fem[:head].count("\n")
+    # node labels beyond 64 bits are words (they crashed the int conversion)
+    label = "9" * 30
+    path.write_text(small_fem.replace("\n1 2 3 4 5 6\n", f"\n{label} 2 3 4 5 6\n"))
+    assert list(read_mbdyn_fem(path)["nodes"][:2]) == [label, "2"]

@@ -36,11 +36,16 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 import scipy.sparse.linalg as sla
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from catenary_io.mbdyn import main_input, write_mbdyn_fem
+from catenary_io.errors import CatenaryError
+from catenary_io.mbdyn import main_input, read_mbdyn_fem, write_mbdyn_fem
 from solvers.assembly import prepare
 from solvers.modes import tangent_system
+from tests.fuzz import CASES, FUZZ, text_mutation
 from tests.lines import en50318_body
+from tests.test_mbdyn import small_body_file
 
 MBDYN = os.environ.get("MBDYN") or shutil.which("mbdyn")
 pytestmark = pytest.mark.skipif(
@@ -80,6 +85,15 @@ class Run:
         return lam[np.argsort(lam.imag)]
 
 
+def mbdyn(folder: Path, name: str) -> subprocess.CompletedProcess:
+    """MBDyn on ``folder/name.mbd``, its output files ``folder/name.*``."""
+    # MBDyn reads every MBDYN* variable of its environment as a symbol definition (and
+    # warns about $MBDYN itself): none of them into these runs
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MBDYN")}
+    return subprocess.run([MBDYN, "-f", f"{name}.mbd", "-o", name], cwd=folder, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
 def run_mbdyn(folder: Path, name: str, cards, *, final_time: float, time_step: float,
               forces: str = "", eigen: bool = False) -> Run:
     """Write ``name.mbd`` around ``cards`` (a main_input result) and run MBDyn on it."""
@@ -104,11 +118,7 @@ begin: elements;
 {cards.elements}{forces}end: elements;
 """
     (folder / f"{name}.mbd").write_text(text)
-    # MBDyn reads every MBDYN* variable of its environment as a symbol definition (and
-    # warns about $MBDYN itself): none of them into these runs
-    env = {k: v for k, v in os.environ.items() if not k.startswith("MBDYN")}
-    done = subprocess.run([MBDYN, "-f", f"{name}.mbd", "-o", name], cwd=folder, env=env,
-                          capture_output=True, text=True, timeout=300)
+    done = mbdyn(folder, name)
     if eigen and "needs to configure --with-lapack" in done.stderr:
         pytest.skip(f"this MBDyn ({MBDYN}) has no eigenanalysis (built without LAPACK)")
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
@@ -275,3 +285,50 @@ def test_free_body_on_a_modal_node(line, folder):
     assert np.all(np.abs(got.real) < 1e-6 * np.abs(got))  # undamped: round-off only
     np.testing.assert_allclose(got.imag / (2 * np.pi), want, rtol=1e-6)
     assert want[-1] > 1.1 * body.frequencies()[-1]  # the coupling matters
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    path = small_body_file(tmp_path_factory.mktemp("echo") / "small.fem")
+    return path.read_text()
+
+
+@settings(FUZZ, max_examples=min(CASES, 200))  # each case runs MBDyn
+@given(data=st.data())
+def test_mbdyn_reads_what_we_read_alike(small, tmp_path, data):
+    """Damaged files: whatever read_mbdyn_fem takes, MBDyn takes too and reads the same
+    numbers (its own echo of what it read, to 18 digits, against ours). Where ours
+    refuses, MBDyn often reads on in silence: a value a line too many or too few shifts
+    a group, 'nan' or a word stops its stream and leaves zeros (1000 cases, MBDyn 1.7.3
+    and develop alike: 274 read alike, 229 refused only by us, each of these kinds, 497
+    by both, none taken by us and refused or warned about by MBDyn)."""
+    path = tmp_path / "damaged.fem"
+    path.write_text(data.draw(text_mutation(small)), encoding="utf-8")
+    try:
+        ours = read_mbdyn_fem(path)
+    except CatenaryError:
+        return
+    (tmp_path / "echo.fem").unlink(missing_ok=True)
+    (tmp_path / "echo.mbd").write_text(f"""begin: data; problem: initial value; end: data;
+begin: initial value;
+    initial time: 0.; final time: 1.e-3; time step: 1.e-3; abort after: input;
+end: initial value;
+begin: control data; joints: 1; end: control data;
+begin: elements;
+joint: 1, modal, clamped, {ours["M"].shape[0]}, from file, damping from file,
+    "damaged.fem", echo, "echo.fem", precision, 17, 0;
+end: elements;
+""")
+    done = mbdyn(tmp_path, "echo")
+    assert done.returncode == 0, done.stderr[-2000:]
+    said = {s for s in done.stderr.splitlines() + [s for s in done.stdout.splitlines()
+                                                    if re.search("warn", s, re.I)]
+            if s.strip() and not NOT_DIAGONAL.match(s)}
+    assert said <= {"warning, no nodes are defined"}  # of this model, not of the file
+    echo = read_mbdyn_fem(tmp_path / "echo.fem")
+    assert [str(v) for v in echo["nodes"]] == [str(v) for v in ours["nodes"]]
+    for key in ("xyz", "shapes", "M", "K", "D", "q0", "qdot0", "lumped_mass"):
+        assert np.array_equal(echo[key], ours[key]), key
+    assert (echo["inertia"] is None) == (ours["inertia"] is None)
+    for key in ("mass", "center", "J") if ours["inertia"] else ():
+        assert np.array_equal(echo["inertia"][key], ours["inertia"][key]), key
