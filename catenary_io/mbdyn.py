@@ -372,7 +372,11 @@ class _Stream:
 
 def read_mbdyn_fem(path: str | Path) -> dict:
     """Read a ``.fem`` file as MBDyn 1.7.3 does (record groups 1-13), stricter where
-    MBDyn is silent: a value count that the header does not ask for is a problem.
+    MBDyn warns or reads on in silence: values the counts do not ask for (MBDyn skips
+    them, or reads a group shifted), a token that is not a number or beyond a double
+    (its stream stops and leaves zeros), an asymmetric M, K or D, unequal or negative
+    masses in group 11 are problems, each at its line. What this reads, MBDyn reads
+    alike (tests/test_mbdyn_run.py holds it to MBDyn's own echo of the file).
 
     Returns ``{'header': {'revision', 'nodes', 'normal', 'attachment', 'constraint',
     'rejected'}, 'nodes' (n,) labels (int where all are), 'xyz' (n, 3), 'shapes'
