@@ -2,8 +2,9 @@
 
 ``mbdyn_parse`` below is written from the rules of ``ReadModal`` in
 ``mbdyn/struct/modal.cc`` of MBDyn 1.7.3 (github alex-marinov/mbdyn, ``build/version``
-1.7.3) and of the development branch (github Rahuldrabit/MBDyn, ``build/version``
-develop), independently of ``catenary_io.mbdyn``: one C++ input stream over the file;
+1.7.3) and of the development branch (github Shimul-Baidya/MBDyn 59e50fa, a mirror of
+GitLab's develop; Rahuldrabit/MBDyn's copy parses alike), independently of
+``catenary_io.mbdyn``: one C++ input stream over the file;
 the scan reads whole lines (``getline`` into char[BUFSIZ], 8192 bytes: a longer line
 stops the parse), skips every line but those starting ``** RECORD GROUP k`` and stops at
 ``** END OF FILE``; a group's values are then read with ``>>`` (blank-separated, across
@@ -11,7 +12,8 @@ lines) right after its header line, except that group 1 discards one line before
 counts and group 8 reads one line (empty or ``**``) before each mode and the rest of the
 mode's last line after it; 1.7.3 stops at any group above 13. What MBDyn does with the
 groups (inertia invariants summed over group 11's nodes; group 12 the rigid-body mass,
-centre of mass and inertia about it) is the manual's ``modal-fem-format.tex``.
+centre of mass and inertia about it) is the manual's ``modal-fem-format.tex``. MBDyn
+itself runs the files in tests/test_mbdyn_run.py.
 """
 
 import itertools
