@@ -84,9 +84,11 @@ def write_consumers(model: Model, body, damping: np.ndarray, *, mbdyn: Path | No
         from catenary_io.mbdyn import write_mbdyn_fem
 
         # every node's mass (group 11, for a moving modal node) only when all are exported:
-        # otherwise the rigid-body inertia (group 12), right for a clamped line
+        # otherwise the rigid-body inertia (group 12), right for a clamped line; in the
+        # body's free-interface modes, where M, K and D are diagonal (MBDyn notes that
+        # the Craig-Bampton ones are not, and its modal damping options assume diagonal)
         write_mbdyn_fem(mbdyn, body, body.node_ids[pos], body.xyz[pos], damping=damping,
-                        title=title, all_masses=nodes == "all")
+                        title=title, all_masses=nodes == "all", coordinates="normal")
     if sid is not None:
         from catenary_io.sid import write_sid
 
