@@ -15,7 +15,8 @@ is solved again with a pivoting factorisation, then split.
 
 The extraction is latency-bound (many small BLAS calls around single-threaded banded
 solves) and runs with the BLAS threads of :mod:`solvers.threads` (one unless the user
-says otherwise): two threads were slower idle and 5-6x slower beside busy processes.
+says otherwise): two threads were 10 % slower idle and 5-13x slower beside one or
+two busy processes (benchmarks/thread_load.py).
 """
 
 from __future__ import annotations

@@ -12,23 +12,26 @@ compiled and calls BLAS on small blocks.
 Measured on the 2-core development machine (AMD EPYC, numpy's and scipy's OpenBLAS
 0.3.23 with pthreads, Linux with autogroup scheduling, so ``nice`` only orders
 processes of one session), the 2.2 km La-Ka example's modal solve (3049 modes below
-30 Hz; ``benchmarks/thread_load.py`` repeats this):
+30 Hz), with ``benchmarks/thread_load.py`` where it says so:
 
-==========================  ================  ================
-modal solve                 1 BLAS thread     2 BLAS threads
-==========================  ================  ================
-idle                        23-24 s           26-28 s
-beside 3 busy processes     52 s              270 s
-machine load about 8.5      105 s             653 s
-==========================  ================  ================
+=========================================  ===============  ===============
+modal solve [s]                            1 BLAS thread    2 BLAS threads
+=========================================  ===============  ===============
+idle (benchmark; others used 0.01 cores)   24.8             27.3
+beside 1 busy process (benchmark)          25.6 (1.03x)     324.1 (11.9x)
+beside 2 busy processes (benchmark)        29.5 (1.19x)     143.5 (5.3x)
+beside a compile, a fuzzer and a solver    52               270
+others using 1.0-1.7 cores; + 0, 1, 2      99, 85, 125      530, 822, 898
+busy (benchmark)
+=========================================  ===============  ===============
 
 So every phase here runs with one BLAS thread, and parallelism comes from processes
 (a sweep's cases, :func:`sweep_layout`), never more processes x threads than cores.
 With one thread no OpenBLAS worker thread is woken, so none spins either (OpenBLAS's
-pthreads workers busy-wait about 0.1 s after each call before they sleep; OpenMP
-runtimes do the same unless ``OMP_WAIT_POLICY=PASSIVE``). The compiled loops
-(numba) use no ``parallel=True``: numba's thread layer and ``NUMBA_NUM_THREADS``
-play no part.
+pthreads workers poll for the next call a while before they sleep,
+``OPENBLAS_THREAD_TIMEOUT``; OpenMP runtimes likewise unless
+``OMP_WAIT_POLICY=PASSIVE``). The compiled loops (numba) use no ``parallel=True``:
+numba's thread layer and ``NUMBA_NUM_THREADS`` play no part.
 
 Overrides, in this order:
 
@@ -156,16 +159,17 @@ class SweepLayout:
 
 def sweep_layout(n_cases: int, workers: int | None = None) -> SweepLayout:
     """Processes and threads per process for ``n_cases`` independent cases, never more
-    than the cores together: more processes than cores only share them (4 workers on 2
-    cores were no faster than 2, see ``benchmarks/thread_load.py``) and hold the memory
-    of each. ``workers`` above that is capped, with a log line saying so."""
+    than the cores together: more processes than cores only share them (a 4-speed sweep
+    on 2 cores: 11.7 s in 4 processes, 10.1 s in 2 idle; 49.5 s and 45.5 s beside
+    others' work; ``benchmarks/thread_load.py``) and hold the memory of each. Sized to
+    the cores, not to their load (a load average lags by a minute). ``workers`` above
+    that is capped, with a log line saying so."""
     if workers is not None and workers < 1:
         raise InputError(Problem(f"{workers}: expected at least 1 worker", field="--workers"))
     threads = user_threads() or LATENCY_BOUND
     fit = max(1, cores() // threads)
-    n = min(max(n_cases, 1), fit if workers is None else workers)
+    n = min(max(n_cases, 1), fit if workers is None else min(workers, fit))
     if workers is not None and workers > fit:
-        n = min(max(n_cases, 1), fit)
         log.warning("%d workers capped at %d: %d usable cores, %d BLAS thread(s) per worker "
                     "(%s)", workers, n, cores(), threads, ENV)
     return SweepLayout(n, threads)
