@@ -421,24 +421,9 @@ _FLOAT = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infin
 
 
 def _read_text(path: Path, what: str) -> str:
-    src = str(path)
-    try:
-        if path.stat().st_size > MAX_CSV_BYTES:
-            raise InputError(Problem(f"{what} is {path.stat().st_size} bytes, over the "
-                                     f"{MAX_CSV_BYTES}-byte limit (is this the right file?)",
-                                     src))
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(Problem(f"{what} not found", src)) from None
-    except IsADirectoryError:
-        raise InputError(Problem(f"{what} is a folder, not a file", src)) from None
-    except OSError as exc:
-        raise InputError(Problem(f"{what} cannot be read ({exc.strerror})", src)) from None
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise InputError(Problem(f"not UTF-8 text (byte {exc.start})", src, line)) from None
+    from catenary_io.toml_file import read_text
+
+    return read_text(path, what, MAX_CSV_BYTES)
 
 
 def _csv_rows(text: str, src: str) -> list[tuple[int, list[str]]]:

@@ -141,29 +141,34 @@ def parse_toml(text: str, src: str) -> TomlFile:
     return TomlFile(data, src, key_lines(text))
 
 
-def read_toml(path: str | Path, what: str = "file") -> TomlFile:
-    """Read and parse a TOML file; a missing, unreadable, oversized or non-UTF-8 file is
-    refused with an :class:`InputError` naming it (``what`` says which kind of file)."""
+def read_text(path: str | Path, what: str = "file", max_bytes: int = MAX_BYTES) -> str:
+    """A UTF-8 text input (a BOM is dropped); a missing, unreadable, oversized or
+    non-UTF-8 file is refused with an :class:`InputError` naming it (and the line of the
+    first bad byte); ``what`` says which kind of file."""
     path = Path(path)
     src = str(path)
     try:
         size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise InputError(Problem(f"{what} is {size} bytes, over the {MAX_BYTES}-byte limit "
-                                     f"for a TOML input (is this the right file?)", src))
+        if size > max_bytes:
+            raise InputError(Problem(f"{what} is {size} bytes, over the {max_bytes}-byte "
+                                     "limit (is this the right file?)", src))
         raw = path.read_bytes()
     except FileNotFoundError:
         raise InputError(Problem(f"{what} not found", src)) from None
     except IsADirectoryError:
-        raise InputError(Problem(f"{what} is a folder, not a TOML file", src)) from None
+        raise InputError(Problem(f"{what} is a folder, not a file", src)) from None
     except OSError as exc:
         raise InputError(Problem(f"{what} cannot be read ({exc.strerror})", src)) from None
     try:
-        text = raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise InputError(Problem(f"not UTF-8 text (byte {exc.start})", src, line)) from None
-    return parse_toml(text, src)
+
+
+def read_toml(path: str | Path, what: str = "file") -> TomlFile:
+    """Read and parse a TOML file (:func:`read_text`'s refusals, then the syntax)."""
+    return parse_toml(read_text(path, what), str(path))
 
 
 def _line_of_long_number(text: str) -> int | None:
