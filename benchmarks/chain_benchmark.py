@@ -127,8 +127,8 @@ def exudyn_check(case: str, fmax: float, cache: Path, out: Path) -> dict:
     import scipy.sparse.linalg as sla
 
     from catenary_io.chain_file import read_chain
-    from converters.exudyn_body import add_chain, chain_force
-    from solvers.chain import expand_rows
+    from converters.exudyn_body import add_chain, chain_coordinates, chain_force
+    from solvers.chain import node_row
 
     model, _ = _line(case, cache)
     chain = read_chain(out)
@@ -152,11 +152,8 @@ def exudyn_check(case: str, fmax: float, cache: Path, out: Path) -> dict:
     settings.solutionSettings.writeSolutionToFile = False
     settings.staticSolver.verboseMode = 0
     mbs.SolveStatic(settings)
-    q = np.zeros(chain.size)
-    q[item["coordinates"]] = np.concatenate([
-        mbs.GetNodeOutput(n, exu.OutputVariableType.Coordinates)
-        for n in item["joint_nodes"] + item["nodes"]])
-    row = expand_rows(chain, model, np.array([6 * int(model.nodes.index([node])[0]) + 2]))[0]
+    q = chain_coordinates(mbs, chain, item)
+    row = node_row(chain, model, node)
     mine = row @ sla.spsolve(K.tocsc(), -100.0 * row)
     return {"frequency_error": float(np.max(np.abs(f_exu / ours - 1))),
             "static_error": float(abs(row @ q / mine - 1)), "seconds":

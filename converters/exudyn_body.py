@@ -235,3 +235,15 @@ def chain_force(chain, model, item: dict, node_id: int, fz: float) -> tuple[int,
             return item["objects"][k], fz * body.basis[r[0]][item["permutations"][k]]
     raise InputError(f"node {node_id} is in none of the chain's bodies (or its vertical "
                      "DOF is fixed)")
+
+
+def chain_coordinates(mbs, chain, item: dict) -> np.ndarray:
+    """The assembled chain coordinates ``(n,)`` (:meth:`solvers.chain.Chain.assemble`'s
+    order) of the Exudyn system built by :func:`add_chain`, from its nodes."""
+    import exudyn as exu
+
+    q = np.zeros(chain.size)
+    q[item["coordinates"]] = np.concatenate([
+        mbs.GetNodeOutput(n, exu.OutputVariableType.Coordinates)
+        for n in item["joint_nodes"] + item["nodes"]])
+    return q

@@ -429,16 +429,6 @@ def line_dofs(chain: Chain, model: Model) -> list[np.ndarray]:
     return out
 
 
-def expand(chain: Chain, model: Model, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """Displacements ``(len(rows), modes)`` at the model's global DOF ``rows`` from
-    assembled chain coordinates ``q`` ``(n, modes)``, a body at a time."""
-    maps, _, _ = chain.coordinate_map()
-    out = np.zeros((len(rows), q.shape[1]))
-    for take, r, b, idx in _owners(chain, model, rows, maps):
-        out[take] = b.basis[r[take]] @ q[idx]
-    return out
-
-
 def _owners(chain: Chain, model: Model, rows: np.ndarray, maps):
     """``(rows mask, body row of each, body, its coordinate map)`` per body: each of the
     global DOF ``rows`` is taken from the first body holding it (a cut DOF is in two,
@@ -523,6 +513,14 @@ def static_check(chain: Chain, model: Model, Kf: sp.spmatrix, free: np.ndarray,
     y = sla.splu(K.tocsc()).solve(rows.T)
     u_chain = np.einsum("kn,nk->k", rows, y)
     return float(np.max(np.abs(u_chain / u_full - 1)))
+
+
+def node_row(chain: Chain, model: Model, node_id: int, component: int = 2) -> np.ndarray:
+    """``(n,)``: how one DOF of one of the line's nodes (default its vertical
+    displacement) follows from the assembled chain coordinates; also the reduced load of a
+    unit force there."""
+    pos = int(model.nodes.index([node_id])[0])
+    return expand_rows(chain, model, np.array([6 * pos + component]))[0]
 
 
 def expand_rows(chain: Chain, model: Model, rows: np.ndarray) -> np.ndarray:

@@ -144,8 +144,8 @@ def test_chain_joined_in_exudyn():
     exu = pytest.importorskip("exudyn", reason="Exudyn is not installed (pip install exudyn)")
     import scipy.sparse.linalg as sla
 
-    from converters.exudyn_body import add_chain, chain_force
-    from solvers.chain import chain_modes, expand_rows
+    from converters.exudyn_body import add_chain, chain_coordinates, chain_force
+    from solvers.chain import chain_modes, node_row
 
     model, _, _, _, _, attach = line()
     ch = chain()
@@ -164,11 +164,8 @@ def test_chain_joined_in_exudyn():
     settings.solutionSettings.writeSolutionToFile = False  # no solution/ folder in the cwd
     settings.staticSolver.verboseMode = 0
     mbs.SolveStatic(settings)
-    q = np.zeros(ch.size)
-    q[item["coordinates"]] = np.concatenate([
-        mbs.GetNodeOutput(n, exu.OutputVariableType.Coordinates)
-        for n in item["joint_nodes"] + item["nodes"]])
-    row = expand_rows(ch, model, np.array([6 * int(model.nodes.index([node])[0]) + 2]))[0]
+    q = chain_coordinates(mbs, ch, item)
+    row = node_row(ch, model, node)
     K, _ = ch.assemble()
     ours = row @ sla.spsolve(K.tocsc(), -1000.0 * row)
     assert abs(row @ q / ours - 1) < 1e-4
