@@ -658,57 +658,18 @@ def simulate(catenary, pantographs, speeds, analysis, run_in, run_out, element_l
              scheduler, dt, alpha, contact_stiffness, engine, f_cut, as_json, output) -> None:
     """Pantograph-catenary interaction: PANTOGRAPH is a preset (en50318, dsa380, benchmark)
     or a TOML file, NAME@METRES for one running that far behind the first."""
-    from catenary_io.formats import read_model
-    from converters.simulate import (
-        parse_pans,
-        parse_speeds,
-        prepare_line,
-        run_cases,
-        run_line,
-        stats_table,
-        write_case,
-    )
+    from converters.simulate import parse_pans, parse_speeds, sweep, sweep_json, sweep_text
 
-    pans = parse_pans(pantographs)
     speed_list = parse_speeds(speeds)
     base = _settings(speed_list[0], dt, alpha, contact_stiffness, engine, f_cut,
                      analysis=_analysis(analysis), run_in=run_in, run_out=run_out)
-    if element_length:
-        from catenary_io.design import generate
-        from catenary_io.mesh import build_model
-        from catenary_io.presets import PRESETS
-
-        if catenary not in PRESETS or Path(catenary).exists():
-            raise click.BadParameter("--element-length applies to a preset catenary "
-                                     f"({', '.join(PRESETS)}); a survey file has its mesh")
-        model = build_model(generate(PRESETS[catenary]().with_changes(
-            element_length=element_length)))
-    else:
-        model = read_model(catenary)
-    line = prepare_line(model)
-    cases = run_cases(line, pans, base, speed_list, workers=workers, scheduler=scheduler)
-    all_stats = [s for _, st in cases for s in st]
-    files = []
-    if output:
-        from converters.plots import plot_sweep
-
-        stem = Path(catenary).stem
-        for result, st in cases:
-            files += write_case(Path(output), f"{stem}_{result.settings.speed_kmh:g}kmh",
-                                result, st)
-        if len(cases) > 1:
-            files.append(plot_sweep(Path(output) / f"{stem}_sweep.png", all_stats))
+    outcome = sweep(catenary, parse_pans(pantographs), base, speed_list,
+                    element_length=element_length, workers=workers, scheduler=scheduler,
+                    output=Path(output) if output else None)
     if as_json:
-        _echo_json({"statistics": [s.as_dict() for s in all_stats],
-                    "runs": [r.info for r, _ in cases], "files": [str(f) for f in files]})
-        return
-    click.echo("\n".join(stats_table(all_stats)))
-    a, b = cases[0][0].analysis
-    click.echo(f"analysis section {a:.1f}-{b:.1f} m; {all_stats[0].filter}")
-    for r, _ in cases:
-        click.echo(run_line(r))
-    if files:
-        click.echo(f"wrote {len(files)} files to {output}")
+        _echo_json(sweep_json(outcome))
+    else:
+        click.echo("\n".join(sweep_text(outcome)))
 
 
 @cli.command("en50318")

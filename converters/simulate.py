@@ -197,3 +197,73 @@ def run_line(result: InteractionResult) -> str:
     size = f"{i['dof']} {'modes' if i['engine'] == 'modal' else 'DOF'}"
     return (f"{result.settings.speed_kmh:g} km/h: {i['steps']} steps of {i['dt'] * 1e3:g} ms, "
             f"{size}, {i['wall_s']:.1f} s wall for {i['simulated_s']:.2f} s simulated")
+
+
+def load_line(catenary: str, *, element_length: float | None = None) -> LinearLine:
+    """The linearised line of ``catenary`` (a file or preset name); ``element_length``
+    remeshes a preset."""
+    from catenary_io.formats import read_model
+
+    if element_length:
+        from catenary_io.design import generate
+        from catenary_io.mesh import build_model
+        from catenary_io.presets import PRESETS
+
+        if catenary not in PRESETS or Path(catenary).exists():
+            raise InputError(Problem("applies to a preset catenary "
+                                     f"({', '.join(PRESETS)}); a survey file has its mesh",
+                                     field="--element-length"))
+        model = build_model(generate(PRESETS[catenary]().with_changes(
+            element_length=element_length)))
+    else:
+        model = read_model(catenary)
+    return prepare_line(model)
+
+
+@dataclass
+class Sweep:
+    """A sweep's cases ``[(result, stats)]`` and the files written."""
+
+    cases: list
+    files: list[Path]
+
+    @property
+    def stats(self) -> list[ContactStatistics]:
+        return [s for _, st in self.cases for s in st]
+
+
+def sweep(catenary: str, pans: list[Pan], settings: InteractionSettings,
+          speeds: list[float], *, element_length: float | None = None,
+          workers: int | None = None, scheduler: str | None = None,
+          output: Path | None = None) -> Sweep:
+    """``catenary simulate``: every speed on ``catenary``, with outputs in ``output``."""
+    line = load_line(catenary, element_length=element_length)
+    cases = run_cases(line, pans, settings, speeds, workers=workers, scheduler=scheduler)
+    out = Sweep(cases, [])
+    if output:
+        from converters.plots import plot_sweep
+
+        stem = Path(catenary).stem
+        for result, st in cases:
+            out.files += write_case(output, f"{stem}_{result.settings.speed_kmh:g}kmh",
+                                    result, st)
+        if len(cases) > 1:
+            out.files.append(plot_sweep(output / f"{stem}_sweep.png", out.stats))
+    return out
+
+
+def sweep_json(outcome: Sweep) -> dict:
+    return {"statistics": [s.as_dict() for s in outcome.stats],
+            "runs": [r.info for r, _ in outcome.cases],
+            "files": [str(f) for f in outcome.files]}
+
+
+def sweep_text(outcome: Sweep) -> list[str]:
+    """The statistics table, the analysis section, one line per run and the files."""
+    lines = stats_table(outcome.stats)
+    a, b = outcome.cases[0][0].analysis
+    lines.append(f"analysis section {a:.1f}-{b:.1f} m; {outcome.stats[0].filter}")
+    lines += [run_line(r) for r, _ in outcome.cases]
+    if outcome.files:
+        lines.append(f"wrote {len(outcome.files)} files to {outcome.files[0].parent}")
+    return lines

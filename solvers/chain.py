@@ -167,7 +167,8 @@ def _candidate_cuts(model: Model, elements: np.ndarray, where: str = "mid-span")
     if len(xs) < 2:
         return np.zeros(0)
     mids = 0.5 * (xs[1:] + xs[:-1]) if where == "mid-span" else xs[1:-1]
-    cross = np.array([np.sum(wire & (x0 <= x) & (x1 >= x)) for x in mids])
+    # half-open, so a wire with a node right at x counts once
+    cross = np.array([np.sum(wire & (x0 <= x) & (x < x1)) for x in mids])
     lo = cross[cross > 0].min() if np.any(cross > 0) else 0
     return mids[cross == lo]
 
