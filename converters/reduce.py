@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,80 @@ from catenary_io.flexbody import write_body
 from catenary_io.model import Model
 
 DEFAULT_ROLES = ("support", "steady_arm")
+
+
+@dataclass(frozen=True)
+class ReduceRequest:
+    """What ``catenary reduce`` asks for: a body of a line (``source`` a survey, design,
+    deck or preset), a chain of bodies of at most ``max_coordinates`` coordinates each,
+    or a body of Nastran's KGG/MGG (``source`` an ``.op2``/``.op4`` with ``deck`` and
+    ``interface_grids``). The fields are :func:`reduce_line`'s,
+    :func:`converters.chain.reduce_line_chain`'s and :func:`reduce_nastran`'s."""
+
+    source: str
+    output: Path
+    fmax: float = 30.0
+    mode_factor: float = 2.5
+    roles: tuple[str, ...] = DEFAULT_ROLES
+    attachment_roles: tuple[str, ...] = ()
+    tension_range: tuple[float, ...] = ()
+    regulated: bool = False
+    mbdyn: Path | None = None
+    mbdyn_nodes: str = "points"
+    sid: Path | None = None
+    damping: float = 0.02
+    damping_band: tuple[float, float] | None = None
+    max_coordinates: int | None = None
+    cuts_at: str = "mid-span"
+    deck: Path | None = None
+    interface_grids: tuple[int, ...] = ()
+    interface_components: tuple[int, ...] = (3,)
+    preload: Path | None = None
+
+    @property
+    def kind(self) -> str:
+        """``chain``, ``nastran`` (matrices in the source) or ``line``."""
+        if self.max_coordinates is not None:
+            return "chain"
+        return "nastran" if is_matrix_file(self.source) else "line"
+
+
+def is_matrix_file(source: str | Path) -> bool:
+    """Whether ``source`` names Nastran matrices (OP2 or OP4) rather than a line."""
+    return Path(source).suffix.lower() in (".op2", ".op4")
+
+
+def reduce_source(request: ReduceRequest) -> list[str]:
+    """Reduce what ``request`` names, write the body (or the chain) and its consumer
+    files, and return what was made in a few lines of text."""
+    from catenary_io.formats import read_model
+
+    r = request
+    if r.kind == "nastran":
+        body = reduce_nastran(Path(r.source), r.deck, r.output,
+                              interface_grids=list(r.interface_grids),
+                              components=list(r.interface_components), fmax=r.fmax,
+                              mode_factor=r.mode_factor, preload=r.preload,
+                              tension_range=r.tension_range)
+        return [f"body: {nastran_summary(body)}", f"wrote {r.output}"]
+    if r.kind == "chain":
+        from converters.chain import CHAIN_ATTACHMENT_ROLES, chain_summary, reduce_line_chain
+
+        chain = reduce_line_chain(read_model(r.source), r.output, r.max_coordinates,
+                                  fmax=r.fmax, mode_factor=r.mode_factor, roles=r.roles,
+                                  attachment_roles=r.attachment_roles or CHAIN_ATTACHMENT_ROLES,
+                                  sid=True, mbdyn=True, mbdyn_nodes=r.mbdyn_nodes,
+                                  damping=r.damping, damping_band=r.damping_band,
+                                  cuts_at=r.cuts_at)
+        return [f"chain: {chain_summary(chain)}", damping_text(chain.checks),
+                f"wrote {r.output / 'chain.json'} and {len(chain.bodies)} bodies beside it"]
+    body = reduce_line(read_model(r.source), r.output, fmax=r.fmax, mode_factor=r.mode_factor,
+                       roles=r.roles, mbdyn=r.mbdyn, mbdyn_nodes=r.mbdyn_nodes,
+                       damping=r.damping, sid=r.sid, attachment_roles=r.attachment_roles,
+                       tension_range=r.tension_range, regulated=r.regulated,
+                       damping_band=r.damping_band)
+    return [f"body: {summary(body)}", damping_text(body.checks),
+            "wrote " + ", ".join(str(p) for p in (r.output, r.mbdyn, r.sid) if p)]
 
 
 def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: float = 2.5,
@@ -307,6 +382,15 @@ def summary(body) -> str:
                + f" ({len(c['regulated_scales'])} samples, interpolation <= "
                f"{c['tension_interpolation_error'] * 100:.2g} % leaving one out)"
                if "regulated_scales" in c else ""))
+
+
+def nastran_summary(body) -> str:
+    """A body of Nastran's matrices in one line: its size and tension groups."""
+    c = body.checks
+    return (f"{c['interface_dof']} interface DOF + {c['modes']} modes = {body.size} "
+            f"coordinates (of {c['full_free_dof']} DOF)"
+            + (f"; tension groups {', '.join(body.groups)}" if body.groups else
+               "; KGG taken as the whole tangent (no --preload)"))
 
 
 def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,

@@ -37,7 +37,7 @@ import json
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from catenary_io import atomic
@@ -62,6 +62,8 @@ MAX_CAP = 1_000_000  # coordinates per body: far above any multibody code's (FEM
 
 @dataclass
 class Stage:
+    """One stage's record in ``run.json``: status, one-line summary, files, wall time [s]."""
+
     name: str
     status: str = "pending"
     summary: str = ""
@@ -75,35 +77,65 @@ class RunResult:
     stages: list[Stage]
 
 
-def _load_line(spec: str, base: Path):
-    from catenary_io.design import generate
-    from catenary_io.formats import read_model
-    from catenary_io.mesh import build_model
+@dataclass(frozen=True)
+class Project:
+    """A checked project (:func:`read_project`): what the main job runs and writes.
+
+    ``line`` is an example or preset name or a file relative to ``base``; ``pantographs``
+    are ``NAME[@METRES_BEHIND]`` (a file resolved to an absolute path); ``speeds`` [km/h];
+    ``fmax`` [Hz]; ``interaction_range`` ``[start, end]`` [m], ``"overlap"`` or None (the
+    whole line); ``outputs`` the optional stages' outputs (keys of ``OUTPUTS``);
+    ``max_coordinates`` the cap of a chain of bodies (None: one body)."""
+
+    name: str
+    line: str | None
+    base: Path
+    fmax: float | None
+    pantographs: list[str]
+    speeds: list[float]
+    interaction_range: list[float] | str | None
+    outputs: list[str]
+    max_coordinates: int | None
+
+    def __getitem__(self, key: str):
+        """Read a setting by name, as from the mapping ``read_project`` once returned."""
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+
+def _designs() -> dict:
+    """Every line known by name: the examples and the presets."""
     from catenary_io.presets import EXAMPLES, PRESETS
 
-    if spec in EXAMPLES:
-        survey = generate(EXAMPLES[spec]())
-        return survey, build_model(survey)
-    if spec in PRESETS:
-        survey = generate(PRESETS[spec]())
-        return survey, build_model(survey)
-    from catenary_io.mesh import model_to_survey
+    return {**EXAMPLES, **PRESETS}
 
+
+def _load_line(spec: str, base: Path):
+    """``(survey, model)`` of an example or preset name or a line file under ``base``."""
+    from catenary_io.design import generate
+    from catenary_io.formats import read_model
+    from catenary_io.mesh import build_model, model_to_survey
+
+    designs = _designs()
+    if spec in designs:
+        survey = generate(designs[spec]())
+        return survey, build_model(survey)
     model = read_model(base / spec)
     return model_to_survey(model), model
 
 
-def read_project(path: str | Path | None) -> dict:
+def read_project(path: str | Path | None) -> Project:
     """The project settings, every one checked up front (types, stated ranges, a line
     and pantographs that resolve, the interaction range inside the line where its length
     is known without meshing); ``None`` gives the built-in default project. Every
     problem names the project file and the line of its key; all are raised at once."""
     if path is None:
-        return {"name": "default project (built-in La-Ka example)", "line": DEFAULT_LINE,
-                "base": Path.cwd(), "fmax": DEFAULT_FMAX,
-                "pantographs": list(DEFAULT_PANTOGRAPHS), "speeds": list(DEFAULT_SPEEDS),
-                "interaction_range": "overlap", "outputs": list(OUTPUTS),
-                "max_coordinates": None}
+        return Project(name="default project (built-in La-Ka example)", line=DEFAULT_LINE,
+                       base=Path.cwd(), fmax=DEFAULT_FMAX,
+                       pantographs=list(DEFAULT_PANTOGRAPHS), speeds=list(DEFAULT_SPEEDS),
+                       interaction_range="overlap", outputs=list(OUTPUTS),
+                       max_coordinates=None)
     from catenary_io.design_file import read_toml_located
 
     path = Path(path)
@@ -125,7 +157,7 @@ class _ProjectCheck:
     def bad(self, message: str, *key) -> None:
         self.problems.append(self.toml.problem(message, *key))
 
-    def settings(self) -> dict:
+    def settings(self) -> Project:
         for key in self.data:
             if key not in PROJECT_KEYS:
                 self.bad(f"unknown key '{key}' (known: {', '.join(PROJECT_KEYS)})", key)
@@ -133,10 +165,10 @@ class _ProjectCheck:
         if not isinstance(name, str):
             self.bad("expected text (in quotes)", "name")
         line, extent = self._line()
-        return {"name": name, "line": line, "base": self.base, "fmax": self._fmax(),
-                "pantographs": self._pantographs(), "speeds": self._speeds(),
-                "interaction_range": self._range(extent), "outputs": self._outputs(),
-                "max_coordinates": self._cap()}
+        return Project(name=name, line=line, base=self.base, fmax=self._fmax(),
+                       pantographs=self._pantographs(), speeds=self._speeds(),
+                       interaction_range=self._range(extent), outputs=self._outputs(),
+                       max_coordinates=self._cap())
 
     def _cap(self) -> int | None:
         """The coordinate cap of a chain of bodies (None: one body)."""
@@ -162,7 +194,6 @@ class _ProjectCheck:
     def _line(self) -> tuple[str | None, tuple[float, float] | None]:
         """The line spec, and the x range [m] of the line where it is known cheaply."""
         from catenary_io.formats import READERS
-        from catenary_io.presets import EXAMPLES, PRESETS
 
         spec = self.data.get("line")
         if "line" not in self.data:
@@ -175,7 +206,7 @@ class _ProjectCheck:
             self.bad("expected the name of an example or preset, or a file, in quotes",
                      "line")
             return None, None
-        known = {**EXAMPLES, **PRESETS}
+        known = _designs()
         if spec in known:
             return spec, _design_extent(known[spec]())
         file = self.base / spec
@@ -312,201 +343,246 @@ def _overlap_range(line) -> tuple[float, float] | None:
     return None
 
 
+@dataclass
+class RunContext:
+    """What the stages made so far, for the later stages: the model, the solver's
+    outputs, the report's pieces and the figures (section -> ``[(png, caption)]``)."""
+
+    folder: Path
+    stages: list[Stage] = field(default_factory=list)
+    figures: dict[str, list[tuple[Path, str]]] = field(default_factory=dict)
+    model: object | None = None          # catenary_io.model.Model, as loaded
+    summary: dict | None = None          # catenary_io.summary.summarize(model)
+    solved: object | None = None         # converters.solve.SolveOutputs (form-found)
+    frequencies: object | None = None    # the solver's natural frequencies [Hz]
+    reduction: dict | None = None        # the body's (or chain's) numeric checks
+    interaction: dict | None = None      # statistics rows and a note, for the report
+    en50318: dict | None = None          # converters.en50318.reference_case's report
+
+
+@dataclass
+class StageOutput:
+    """A stage's one-line summary, the files it wrote and its figures for the report."""
+
+    summary: str
+    files: list
+    figures: dict[str, list[tuple[Path, str]]] = field(default_factory=dict)
+
+
+def model_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """The line: its survey file, the model summary (JSON and text)."""
+    from catenary_io.summary import format_summary, summarize
+    from catenary_io.survey import write_survey
+
+    survey, ctx.model = _load_line(project.line, project.base)
+    ctx.summary = summary = summarize(ctx.model)
+    folder = ctx.folder
+    out = [write_survey(survey, folder / "line.survey.csv"),
+           atomic.write_text(folder / "model.json", json.dumps(summary, indent=2)),
+           atomic.write_text(folder / "model.txt", format_summary(summary) + "\n")]
+    return StageOutput(f"{summary['nodes']} nodes, {summary['elements']} elements, "
+                       f"{summary['dof']} DOF, {len(summary['sections'])} sections", out)
+
+
+def drawing_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """The elevation of the whole line and of its first spans, and the tension sections."""
+    from converters.plots import plot_elevation, plot_sections, span_window
+
+    model, folder = ctx.model, ctx.folder
+    items = [
+        (plot_elevation(model, folder / "elevation.png"), "elevation of the whole line"),
+        (plot_elevation(model, folder / "elevation_first_spans.png",
+                        x_range=span_window(model, 3), title=f"{model.name}: first spans"),
+         "the first spans: wires, droppers and supports"),
+        (plot_sections(model, folder / "sections.png"), "tension sections and overlaps")]
+    return StageOutput(f"{len(items)} drawings", [p for p, _ in items], {"line": items})
+
+
+def solver_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """Form-finding, the nonlinear static and the prestressed modes to ``fmax``."""
+    from converters.plots import plot_mode_shapes
+    from converters.solve import solve_line
+    from solvers.modes import EigenRequest
+
+    sdir = ctx.folder / "solver"
+    ctx.solved = out = solve_line(ctx.model, sdir, form_find=True,
+                                  eigen=EigenRequest(0.0, project.fmax))
+    files = list(out.files)
+    figures = {"static": [(sdir / "static_shape.png", "equilibrium against the target"),
+                          (sdir / "dropper_forces.png", "dropper forces at equilibrium")]}
+    if out.modes is not None and len(out.modes):
+        ctx.frequencies = out.modes.frequencies
+        figures["modes"] = [(sdir / "frequencies.png", "natural frequencies"),
+                            (plot_mode_shapes(out.model, out.modes, sdir / "mode_shapes.png"),
+                             "the first mode shapes")]
+        files.append(sdir / "mode_shapes.png")
+    r = out.formfinding.report
+    return StageOutput(f"form-found to {r.max_deviation * 1e3:.3f} mm (was "
+                       f"{r.initial_max_deviation * 1e3:.1f} mm), {len(out.modes)} modes "
+                       f"0-{project.fmax:g} Hz", files, figures)
+
+
+def reduction_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """The Craig-Bampton body of the solved line (or a chain of bodies under the cap)
+    with its SID_FEM and MBDyn files."""
+    from converters.reduce import reduce_line, summary
+
+    solved, body_dir = ctx.solved, ctx.folder / "body"
+    if project.max_coordinates:
+        from converters.chain import chain_summary, reduce_line_chain
+
+        chain = reduce_line_chain(solved.model, body_dir / "chain", project.max_coordinates,
+                                  fmax=project.fmax, static=solved.static,
+                                  full_modes=solved.modes, sid=True, mbdyn=True)
+        ctx.reduction = _numbers(chain.checks)
+        return StageOutput(chain_summary(chain),
+                           sorted(str(p) for p in (body_dir / "chain").iterdir()))
+    files = [body_dir / f"line_body{ext}" for ext in (".h5", ".sid", ".fem")]
+    body = reduce_line(solved.model, files[0], fmax=project.fmax, static=solved.static,
+                       full_modes=solved.modes, sid=files[1], mbdyn=files[2])
+    ctx.reduction = _numbers(body.checks)
+    return StageOutput(summary(body), files)
+
+
+def _numbers(checks: dict) -> dict:
+    """The scalar checks (the report's table)."""
+    return {k: v for k, v in checks.items() if isinstance(v, int | float)}
+
+
+def deck_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """Every Nastran deck variant of the form-found line (Nastran reproduces that
+    equilibrium), with EIGRL to ``fmax`` except the linear one."""
+    from catenary_io.bdf import VARIANTS, DeckSettings, write_deck
+
+    model = ctx.solved.model if ctx.solved is not None else ctx.model
+    out = [write_deck(model, ctx.folder / "decks" / f"{v}.bdf", v,
+                      DeckSettings(eigrl=None if v == "linear" else (0.0, project.fmax, None)),
+                      source=project.line) for v in VARIANTS]
+    return StageOutput(f"{len(out)} Nastran decks", out)
+
+
+def _interaction_settings(project: Project, line):
+    """The first speed's settings over the project's interaction range."""
+    from solvers.interaction import InteractionSettings
+
+    rng = project.interaction_range
+    if rng == "overlap":
+        rng = _overlap_range(line)
+    start, end = (rng if rng else (None, None))
+    return InteractionSettings(speed_kmh=project.speeds[0], start=start, end=end,
+                               analysis=(start, end) if rng else None)
+
+
+def interaction_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """The project's pantographs at its speeds on the solved line."""
+    from converters.simulate import parse_pans, run_cases, run_line, write_case
+    from solvers.dynamics import linearise
+
+    line = linearise(ctx.solved.model, ctx.solved.static)
+    pans = parse_pans(project.pantographs)
+    cases = run_cases(line, pans, _interaction_settings(project, line), project.speeds)
+    out, stats, figures = [], [], []
+    for result, st in cases:
+        speed = f"{result.settings.speed_kmh:g}"
+        files = write_case(ctx.folder / "interaction", f"contact_{speed}kmh", result, st)
+        out += files
+        stats += st
+        figures.append((files[1], f"contact force and uplift at {speed} km/h"))
+    a, b = cases[0][0].analysis
+    ctx.interaction = {
+        "statistics": [s.as_dict() for s in stats],
+        "note": f"analysis section {a:.1f}-{b:.1f} m; {stats[0].filter}; "
+                + "; ".join(run_line(r) for r, _ in cases)}
+    worst = max(stats, key=lambda s: s.std)
+    return StageOutput(f"{len(cases)} speed(s) x {len(pans)} pantograph(s); highest sigma "
+                       f"{worst.std:.1f} N ({worst.pantograph}, {worst.speed_kmh:g} km/h), "
+                       f"mean {worst.mean:.1f} N", out, {"interaction": figures})
+
+
+def en50318_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """The EN 50318:2002 reference case against its ranges."""
+    from converters.en50318 import reference_case
+    from solvers.interaction import InteractionSettings
+
+    folder = ctx.folder / "en50318"
+    ctx.en50318 = rep = reference_case(InteractionSettings(speed_kmh=250), output=folder)
+    pngs = [Path(f) for f in rep["files"] if f.endswith(".png")]
+    out = atomic.write_text(folder / "en50318.txt", "\n".join(rep["lines"]) + "\n")
+    return StageOutput(f"{rep['inside']} of 16 quantities inside the EN 50318:2002 ranges",
+                       rep["files"] + [out],
+                       {"en50318": [(p, f"reference case: {p.stem}") for p in pngs]})
+
+
+def report_stage(project: Project, ctx: RunContext) -> StageOutput:
+    """``report.html``: every earlier stage's record, numbers and figures on one page."""
+    from converters.report import build_report
+
+    report = {"title": f"{project.name}: {ctx.model.name}",
+              "stages": [asdict(st) for st in ctx.stages if st.name != "report"],
+              "figures": ctx.figures, "model": ctx.summary, "frequencies": ctx.frequencies,
+              "reduction": ctx.reduction, "interaction": ctx.interaction,
+              "en50318": ctx.en50318}
+    path = build_report(ctx.folder / "report.html", report)
+    n = sum(len(v) for v in ctx.figures.values())
+    return StageOutput(f"report.html with {n} figures", [path])
+
+
+# in order; "model", "drawings" and "solver" always run, the others by the project's outputs
+STAGES = [("model", model_stage), ("drawings", drawing_stage), ("solver", solver_stage),
+          ("reduction", reduction_stage), ("decks", deck_stage),
+          ("interaction", interaction_stage), ("en50318", en50318_stage),
+          ("report", report_stage)]
+ALWAYS = ("model", "drawings", "solver")
+
+
 def run_project(project: str | Path | None, folder: Path) -> RunResult:
-    """Run every stage for ``project`` into ``folder``."""
-    settings = read_project(project)
+    """Run every stage ``project`` (a project file, None for the default) asks for into
+    ``folder``; ``run.json`` there records each stage as it starts and ends."""
+    project = read_project(project)
     folder.mkdir(parents=True, exist_ok=True)
     atomic.remove_stale(folder)
-    stages: list[Stage] = []
-    state: dict = {"figures": {}}
-
-    def stage(name, fn):
-        st = Stage(name, status="running")
-        stages.append(st)
-        _manifest(folder, settings, stages)
-        log.info("[%s] running", name)
-        t0 = time.perf_counter()
-        try:
-            st.summary, st.outputs = fn()
-            signals.check()  # a SIGTERM swallowed inside a finalizer still stops the run
-            st.status = "done"
-        except CatenaryError as exc:
-            st.status = "failed"
-            st.summary = str(exc)
-            st.seconds = time.perf_counter() - t0
-            _manifest(folder, settings, stages)
-            raise StageFailed(name, exc, RunResult(folder, stages)) from exc
-        except BaseException:
-            st.status = "interrupted"
-            st.seconds = time.perf_counter() - t0
-            _manifest(folder, settings, stages)
-            raise
-        st.seconds = time.perf_counter() - t0
-        _manifest(folder, settings, stages)
-        log.info("[%s] %s in %.1f s", name, st.summary, st.seconds)
-
-    def figures(section, items):
-        state["figures"].setdefault(section, []).extend(items)
-        return [p for p, _ in items]
-
-    def model_stage():
-        from catenary_io.summary import format_summary, summarize
-        from catenary_io.survey import write_survey
-
-        survey, model = _load_line(settings["line"], settings["base"])
-        state["model"] = model
-        summary = summarize(model)
-        state["summary"] = summary
-        out = [write_survey(survey, folder / "line.survey.csv"),
-               atomic.write_text(folder / "model.json", json.dumps(summary, indent=2)),
-               atomic.write_text(folder / "model.txt", format_summary(summary) + "\n")]
-        return (f"{summary['nodes']} nodes, {summary['elements']} elements, "
-                f"{summary['dof']} DOF, {len(summary['sections'])} sections",
-                [str(p) for p in out])
-
-    def drawing_stage():
-        from converters.plots import plot_elevation, plot_sections, span_window
-
-        model = state["model"]
-        out = figures("line", [
-            (plot_elevation(model, folder / "elevation.png"), "elevation of the whole line"),
-            (plot_elevation(model, folder / "elevation_first_spans.png",
-                            x_range=span_window(model, 3), title=f"{model.name}: first spans"),
-             "the first spans: wires, droppers and supports"),
-            (plot_sections(model, folder / "sections.png"), "tension sections and overlaps")])
-        return f"{len(out)} drawings", [str(p) for p in out]
-
-    def solve_stage():
-        from converters.plots import plot_mode_shapes
-        from converters.solve import solve_line
-        from solvers.modes import EigenRequest
-
-        out = solve_line(state["model"], folder / "solver", form_find=True,
-                         eigen=EigenRequest(0.0, settings["fmax"]))
-        state["solved"] = out
-        files = [str(f) for f in out.files]
-        sdir = folder / "solver"
-        figures("static", [(sdir / "static_shape.png", "equilibrium against the target"),
-                           (sdir / "dropper_forces.png", "dropper forces at equilibrium")])
-        if out.modes is not None and len(out.modes):
-            state["frequencies"] = out.modes.frequencies
-            figures("modes", [(sdir / "frequencies.png", "natural frequencies"),
-                              (plot_mode_shapes(out.model, out.modes, sdir / "mode_shapes.png"),
-                               "the first mode shapes")])
-            files.append(str(sdir / "mode_shapes.png"))
-        r = out.formfinding.report
-        return (f"form-found to {r.max_deviation * 1e3:.3f} mm (was "
-                f"{r.initial_max_deviation * 1e3:.1f} mm), {len(out.modes)} modes "
-                f"0-{settings['fmax']:g} Hz", files)
-
-    def reduction_stage():
-        from converters.reduce import reduce_line, summary
-
-        solved = state["solved"]
-        body_dir = folder / "body"
-        if settings.get("max_coordinates"):
-            from converters.chain import chain_summary, reduce_line_chain
-
-            chain = reduce_line_chain(solved.model, body_dir / "chain",
-                                      settings["max_coordinates"], fmax=settings["fmax"],
-                                      static=solved.static, full_modes=solved.modes,
-                                      sid=True, mbdyn=True)
-            state["reduction"] = {k: v for k, v in chain.checks.items()
-                                  if isinstance(v, int | float)}
-            return chain_summary(chain), sorted(str(p) for p in (body_dir / "chain").iterdir())
-        files = [body_dir / f"line_body{ext}" for ext in (".h5", ".sid", ".fem")]
-        body = reduce_line(solved.model, files[0], fmax=settings["fmax"], static=solved.static,
-                           full_modes=solved.modes, sid=files[1], mbdyn=files[2])
-        state["reduction"] = {k: v for k, v in body.checks.items()
-                              if isinstance(v, int | float)}
-        return summary(body), [str(f) for f in files]
-
-    def deck_stage():
-        from catenary_io.bdf import VARIANTS, DeckSettings, write_deck
-
-        # the form-found line the solver stage solved: Nastran reproduces that equilibrium
-        model = state["solved"].model if "solved" in state else state["model"]
-        out = [write_deck(model, folder / "decks" / f"{v}.bdf", v,
-                          DeckSettings(eigrl=None if v == "linear" else
-                                       (0.0, settings["fmax"], None)),
-                          source=settings["line"]) for v in VARIANTS]
-        return f"{len(out)} Nastran decks", [str(p) for p in out]
-
-    def interaction_stage():
-        from converters.simulate import parse_pans, run_cases, run_line, write_case
-        from solvers.dynamics import linearise
-        from solvers.interaction import InteractionSettings
-
-        solved = state["solved"]
-        line = linearise(solved.model, solved.static)
-        rng = settings["interaction_range"]
-        if rng == "overlap":
-            rng = _overlap_range(line)
-        start, end = (rng if rng else (None, None))
-        base = InteractionSettings(speed_kmh=settings["speeds"][0], start=start, end=end,
-                                   analysis=(start, end) if rng else None)
-        pans = parse_pans(settings["pantographs"])
-        cases = run_cases(line, pans, base, settings["speeds"])
-        out, stats = [], []
-        idir = folder / "interaction"
-        for result, st in cases:
-            stem = f"contact_{result.settings.speed_kmh:g}kmh"
-            files = write_case(idir, stem, result, st)
-            out += files
-            stats += st
-            figures("interaction", [(files[1], f"contact force and uplift at "
-                                               f"{result.settings.speed_kmh:g} km/h")])
-        a, b = cases[0][0].analysis
-        state["interaction"] = {
-            "statistics": [s.as_dict() for s in stats],
-            "note": f"analysis section {a:.1f}-{b:.1f} m; {stats[0].filter}; "
-                    + "; ".join(run_line(r) for r, _ in cases)}
-        worst = max(stats, key=lambda s: s.std)
-        return (f"{len(cases)} speed(s) x {len(pans)} pantograph(s); highest sigma "
-                f"{worst.std:.1f} N ({worst.pantograph}, {worst.speed_kmh:g} km/h), mean "
-                f"{worst.mean:.1f} N", [str(p) for p in out])
-
-    def en50318_stage():
-        from converters.en50318 import reference_case
-        from solvers.interaction import InteractionSettings
-
-        rep = reference_case(InteractionSettings(speed_kmh=250), output=folder / "en50318")
-        state["en50318"] = rep
-        pngs = [Path(f) for f in rep["files"] if f.endswith(".png")]
-        figures("en50318", [(p, f"reference case: {p.stem}") for p in pngs])
-        out = atomic.write_text(folder / "en50318" / "en50318.txt", "\n".join(rep["lines"]) + "\n")
-        return (f"{rep['inside']} of 16 quantities inside the EN 50318:2002 ranges",
-                rep["files"] + [str(out)])
-
-    def report_stage():
-        from converters.report import build_report
-
-        ctx = {"title": f"{settings['name']}: {state['model'].name}",
-               "stages": [st.__dict__ for st in stages if st.name != "report"],
-               "figures": state["figures"], "model": state.get("summary"),
-               "frequencies": state.get("frequencies"), "reduction": state.get("reduction"),
-               "interaction": state.get("interaction"), "en50318": state.get("en50318")}
-        path = build_report(folder / "report.html", ctx)
-        n = sum(len(v) for v in state["figures"].values())
-        return f"report.html with {n} figures", [str(path)]
-
-    stage("model", model_stage)
-    stage("drawings", drawing_stage)
-    stage("solver", solve_stage)
-    optional = {"reduction": reduction_stage, "decks": deck_stage,
-                "interaction": interaction_stage, "en50318": en50318_stage,
-                "report": report_stage}
-    wanted = {OUTPUTS[o] for o in settings["outputs"]}
-    for name, fn in optional.items():
+    ctx = RunContext(folder)
+    wanted = set(ALWAYS) | {OUTPUTS[o] for o in project.outputs}
+    for name, fn in STAGES:
         if name in wanted:
-            stage(name, fn)
-    _manifest(folder, settings, stages)
-    return RunResult(folder, stages)
+            _run_stage(project, ctx, name, fn)
+    _manifest(folder, project, ctx.stages)
+    return RunResult(folder, ctx.stages)
 
 
-def _manifest(folder: Path, settings: dict, stages: list[Stage]) -> None:
-    manifest = {"project": settings["name"], "line": settings["line"],
-                "stages": [st.__dict__ for st in stages]}
+def _run_stage(project: Project, ctx: RunContext, name: str, fn) -> None:
+    """Run one stage, recording it in ``run.json`` as it starts and ends: ``done``,
+    ``failed`` (a CatenaryError: raised again as :class:`StageFailed`) or ``interrupted``."""
+    st = Stage(name, status="running")
+    ctx.stages.append(st)
+    _manifest(ctx.folder, project, ctx.stages)
+    log.info("[%s] running", name)
+    t0 = time.perf_counter()
+    try:
+        out = fn(project, ctx)
+        st.summary, st.outputs = out.summary, [str(f) for f in out.files]
+        signals.check()  # a SIGTERM swallowed inside a finalizer still stops the run
+    except CatenaryError as exc:
+        st.status, st.summary = "failed", str(exc)
+        st.seconds = time.perf_counter() - t0
+        _manifest(ctx.folder, project, ctx.stages)
+        raise StageFailed(name, exc, RunResult(ctx.folder, ctx.stages)) from exc
+    except BaseException:
+        st.status = "interrupted"
+        st.seconds = time.perf_counter() - t0
+        _manifest(ctx.folder, project, ctx.stages)
+        raise
+    st.status = "done"
+    for section, items in out.figures.items():
+        ctx.figures.setdefault(section, []).extend(items)
+    st.seconds = time.perf_counter() - t0
+    _manifest(ctx.folder, project, ctx.stages)
+    log.info("[%s] %s in %.1f s", name, st.summary, st.seconds)
+
+
+def _manifest(folder: Path, project: Project, stages: list[Stage]) -> None:
+    manifest = {"project": project.name, "line": project.line,
+                "stages": [asdict(st) for st in stages]}
     atomic.write_text(folder / "run.json", json.dumps(manifest, indent=2, default=str))
 
 
