@@ -40,89 +40,128 @@ def calculix_deck(model: Model, unstressed: np.ndarray, *, n_modes: int = 0,
     ``truss_wires``: wires as T3D2 trusses (no bending), for a comparison of the string
     physics with a model whose EI is negligible in both tools.
     """
-    X = model.nodes.xyz
-    roles = model.element_roles
-    L = model.element_lengths()
-    strain = L / unstressed - 1.0  # initial elastic strain at the reference geometry
-    lines = ["** catenary-toolkit: CalculiX deck of " + model.name, "*HEADING", model.name,
-             "*NODE, NSET=NWIRE"]
-    lines += [f"{i},{x:.10g},{y:.10g},{z:.10g}" for i, (x, y, z) in zip(model.nodes.ids, X,
-                                                                          strict=True)]
-    next_el = int(model.elements.ids.max()) + 1
-    temps: dict[int, float] = {}
-    dropper_els = np.where(roles == "dropper")[0]
+    strain = model.element_lengths() / unstressed - 1.0  # initial strain at the reference
+    lines = _heading(model, "deck", "NWIRE")
+    temps: dict[int, float] = {}  # node id -> temperature [K]
+    sets = []
     for w_idx, w in enumerate(model.wires):
-        if w.role == "dropper":
-            continue
-        sel = np.where(model.elements.wire == w_idx)[0]
-        c = model.conductors[w.conductor]
-        eps = float(np.mean(strain[sel]))
-        if np.max(np.abs(strain[sel] - eps)) > 1e-9:
-            raise FormatError(Problem(f"wire {w.name}: elements with different initial strains "
-                                      "cannot share nodal temperatures in a CalculiX deck"))
-        name = f"W{w_idx}"
-        lines.append(f"*ELEMENT, TYPE={'T3D2' if truss_wires else 'B31'}, ELSET={name}")
-        lines += [f"{model.elements.ids[e]},{model.elements.nodes[e, 0]},"
-                  f"{model.elements.nodes[e, 1]}" for e in sel]
-        if truss_wires:
-            area, E = c.area, c.youngs_modulus
-            section = [f"*SOLID SECTION, ELSET={name}, MATERIAL=M{name}", f"{area:.10g}"]
-        else:
-            a = float(np.sqrt(12 * c.bending_stiffness / c.axial_stiffness))
-            area, E = a**2, c.axial_stiffness / a**2
-            section = [f"*BEAM SECTION, ELSET={name}, MATERIAL=M{name}, SECTION=RECT",
-                       f"{a:.10g},{a:.10g}", "0.,1.,0."]
-        lines += [f"*MATERIAL, NAME=M{name}", "*ELASTIC", f"{E:.10g},0.3", "*DENSITY",
-                  f"{c.mass_per_length / area:.10g}", "*EXPANSION",
-                  f"{max(c.thermal_expansion, 1e-6):.10g}"] + section
-        alpha = max(c.thermal_expansion, 1e-6)
-        for node in model.elements.nodes[sel].reshape(-1):
-            temps[int(node)] = -eps / alpha
+        if w.role != "dropper":
+            cards, wire_temps = _wire_cards(model, w_idx, strain, truss_wires)
+            lines += cards
+            temps.update(wire_temps)
+            sets.append(f"W{w_idx}")
     # droppers share the wire nodes (ccx 2.20 locks beam nodes tied by *EQUATION in a
     # perturbation frequency step); a dropper's initial strain then comes from its own
     # expansion coefficient times the mean temperature of its two wire nodes
-    for k, e in enumerate(dropper_els):
-        w = model.wires[model.elements.wire[e]]
-        c = model.conductors[w.conductor]
-        k_axial = w.stiffness if np.isfinite(w.stiffness) else None
-        area = c.area
-        E = (k_axial * unstressed[e] / area) if k_axial else c.youngs_modulus
-        mean_t = 0.5 * sum(temps.get(int(n_), 0.0) for n_ in model.elements.nodes[e])
-        if abs(mean_t) < 1e-9:
-            raise FormatError(Problem(f"dropper {w.name}: its wires carry no initial strain, so "
-                                      "no temperature can give it one in a CalculiX deck"))
-        alpha = strain[e] / -mean_t if abs(strain[e]) > 0 else 0.0
-        name = f"D{k}"
-        lines += [f"*ELEMENT, TYPE=T3D2, ELSET={name}",
-                  f"{model.elements.ids[e]},{model.elements.nodes[e, 0]},"
-                  f"{model.elements.nodes[e, 1]}",
-                  f"*MATERIAL, NAME=M{name}", "*ELASTIC", f"{E:.10g},0.3", "*DENSITY",
-                  f"{c.mass_per_length / area:.10g}", "*EXPANSION", f"{alpha:.10g}",
-                  f"*SOLID SECTION, ELSET={name}, MATERIAL=M{name}", f"{area:.10g}"]
+    for k, e in enumerate(np.where(model.element_roles == "dropper")[0]):
+        lines += _dropper_cards(model, e, f"D{k}", unstressed[e], strain[e], temps)
+        sets.append(f"D{k}")
     if len(model.masses):
         raise FormatError(Problem("point masses cannot be written to a CalculiX frequency deck "
                                   "(ccx 2.20 rejects MASS elements on beam nodes in a "
                                   "perturbation step): remove them from both models"))
+    next_el = int(model.elements.ids.max()) + 1
     lines += _constraints(model, next_el, translations_only=truss_wires, nset="NWIRE")
     lines.append("*INITIAL CONDITIONS, TYPE=TEMPERATURE")
     lines += [f"{node},0." for node in sorted(temps)]
-    beam_sets = ",".join(f"W{i}" for i, w in enumerate(model.wires) if w.role != "dropper")
-    drop_sets = ",".join(f"D{k}" for k in range(len(dropper_els)))
-    lines += ["*ELSET, ELSET=EGRAV"] + [s for s in (beam_sets + "," + drop_sets).split(",") if s]
-    lines += ["*STEP, NLGEOM, INC=1000", "*STATIC", f"{1 / increments:.6g},1.", "*CLOAD"]
-    lines += _anchor_loads(model)
-    g = model.gravity
-    gnorm = float(np.linalg.norm(g))
-    if gnorm:
-        lines += ["*DLOAD", f"EGRAV,GRAV,{gnorm:.10g},{g[0] / gnorm:.6g},{g[1] / gnorm:.6g},"
-                            f"{g[2] / gnorm:.6g}"]
-    lines.append("*TEMPERATURE")
-    lines += [f"{node},{t:.10g}" for node, t in sorted(temps.items())]
-    lines += ["*NODE PRINT, NSET=NWIRE", "U", "*END STEP"]
-    if n_modes:
-        lines += ["*STEP, PERTURBATION", "*FREQUENCY",
-                  f"{n_modes},0.,{f_max:.10g}" if f_max else f"{n_modes}", "*END STEP"]
+    lines += ["*ELSET, ELSET=EGRAV"] + sets
+    loads = _gravity_load(model.gravity, "EGRAV") + ["*TEMPERATURE"]
+    loads += [f"{node},{t:.10g}" for node, t in sorted(temps.items())]
+    lines += _static_step(model, loads, increments=increments, nset="NWIRE")
+    lines += _frequency_step(n_modes, f_max)
     return "\n".join(lines) + "\n"
+
+
+def _heading(model: Model, what: str, nset: str) -> list[str]:
+    """The heading and the *NODE block of every node (the node set ``nset``)."""
+    lines = [f"** catenary-toolkit: CalculiX {what} of {model.name}", "*HEADING", model.name,
+             f"*NODE, NSET={nset}"]
+    return lines + [f"{i},{x:.10g},{y:.10g},{z:.10g}" for i, (x, y, z) in
+                    zip(model.nodes.ids, model.nodes.xyz, strict=True)]
+
+
+def _element_line(model: Model, e: int) -> str:
+    """The data line of element position ``e``: its id and its two nodes."""
+    return f"{model.elements.ids[e]},{model.elements.nodes[e, 0]},{model.elements.nodes[e, 1]}"
+
+
+def _material(name: str, E: float, density: float, alpha: float) -> list[str]:
+    """A *MATERIAL ``M{name}``: modulus ``E`` [Pa] (Poisson 0.3), ``density`` [kg/m^3],
+    expansion coefficient ``alpha`` [1/K]."""
+    return [f"*MATERIAL, NAME=M{name}", "*ELASTIC", f"{E:.10g},0.3", "*DENSITY",
+            f"{density:.10g}", "*EXPANSION", f"{alpha:.10g}"]
+
+
+def _wire_cards(model: Model, w_idx: int, strain: np.ndarray,
+                truss_wires: bool) -> tuple[list[str], dict[int, float]]:
+    """The element set ``W{w_idx}`` of one wire with its material and section, and the
+    temperature of its nodes [K] that gives it its initial strain (one for the wire)."""
+    w = model.wires[w_idx]
+    sel = np.where(model.elements.wire == w_idx)[0]
+    c = model.conductors[w.conductor]
+    eps = float(np.mean(strain[sel]))
+    if np.max(np.abs(strain[sel] - eps)) > 1e-9:
+        raise FormatError(Problem(f"wire {w.name}: elements with different initial strains "
+                                  "cannot share nodal temperatures in a CalculiX deck"))
+    name = f"W{w_idx}"
+    lines = [f"*ELEMENT, TYPE={'T3D2' if truss_wires else 'B31'}, ELSET={name}"]
+    lines += [_element_line(model, e) for e in sel]
+    if truss_wires:
+        area, E = c.area, c.youngs_modulus
+        section = [f"*SOLID SECTION, ELSET={name}, MATERIAL=M{name}", f"{area:.10g}"]
+    else:  # the square section of the model's EA and EI (module docstring)
+        a = float(np.sqrt(12 * c.bending_stiffness / c.axial_stiffness))
+        area, E = a**2, c.axial_stiffness / a**2
+        section = [f"*BEAM SECTION, ELSET={name}, MATERIAL=M{name}, SECTION=RECT",
+                   f"{a:.10g},{a:.10g}", "0.,1.,0."]
+    alpha = max(c.thermal_expansion, 1e-6)
+    lines += _material(name, E, c.mass_per_length / area, alpha) + section
+    return lines, {int(node): -eps / alpha for node in model.elements.nodes[sel].reshape(-1)}
+
+
+def _dropper_cards(model: Model, e: int, name: str, unstressed: float, strain: float,
+                   temps: dict[int, float]) -> list[str]:
+    """The T3D2 element set ``name`` of the dropper at element position ``e``, with its own
+    material: the expansion coefficient that turns the mean of its nodes' ``temps`` into
+    its initial ``strain``, the modulus that gives its stiffness k at ``unstressed`` [m]."""
+    w = model.wires[model.elements.wire[e]]
+    c = model.conductors[w.conductor]
+    k_axial = w.stiffness if np.isfinite(w.stiffness) else None
+    area = c.area
+    E = (k_axial * unstressed / area) if k_axial else c.youngs_modulus
+    mean_t = 0.5 * sum(temps.get(int(n_), 0.0) for n_ in model.elements.nodes[e])
+    if abs(mean_t) < 1e-9:
+        raise FormatError(Problem(f"dropper {w.name}: its wires carry no initial strain, so "
+                                  "no temperature can give it one in a CalculiX deck"))
+    alpha = strain / -mean_t if abs(strain) > 0 else 0.0
+    return ([f"*ELEMENT, TYPE=T3D2, ELSET={name}", _element_line(model, e)]
+            + _material(name, E, c.mass_per_length / area, alpha)
+            + [f"*SOLID SECTION, ELSET={name}, MATERIAL=M{name}", f"{area:.10g}"])
+
+
+def _gravity_load(g: np.ndarray, elset: str) -> list[str]:
+    """*DLOAD GRAV of the gravity vector ``g`` [m/s^2] on ``elset`` (none without gravity)."""
+    gnorm = float(np.linalg.norm(g))
+    if not gnorm:
+        return []
+    return ["*DLOAD", f"{elset},GRAV,{gnorm:.10g},{g[0] / gnorm:.6g},{g[1] / gnorm:.6g},"
+                      f"{g[2] / gnorm:.6g}"]
+
+
+def _static_step(model: Model, loads: list[str], *, increments: int, nset: str) -> list[str]:
+    """Step 1: NLGEOM static in ``increments`` equal increments under the anchor tensions
+    (*CLOAD) and ``loads`` (cards, or further *CLOAD lines), printing U of ``nset``."""
+    return (["*STEP, NLGEOM, INC=1000", "*STATIC", f"{1 / increments:.6g},1.", "*CLOAD"]
+            + _anchor_loads(model) + loads + [f"*NODE PRINT, NSET={nset}", "U", "*END STEP"])
+
+
+def _frequency_step(n_modes: int, f_max: float | None = None) -> list[str]:
+    """Step 2: the ``n_modes`` lowest modes (up to ``f_max`` [Hz]) as a perturbation of
+    step 1; none for ``n_modes`` 0."""
+    if not n_modes:
+        return []
+    return ["*STEP, PERTURBATION", "*FREQUENCY",
+            f"{n_modes},0.,{f_max:.10g}" if f_max else f"{n_modes}", "*END STEP"]
 
 
 def _constraints(model: Model, next_el: int, *, translations_only: bool,
@@ -159,6 +198,26 @@ def _f(x: float) -> str:
     return f"{x:.12e}"
 
 
+def axial_spring_constants(model: Model, unstressed: np.ndarray) -> np.ndarray:
+    """Axial stiffness of every element ``(m,)`` [N/m] as the reference solver takes it
+    (:func:`solvers.assembly.axial_spring_constant`): a dropper's given k, else
+    ``EA / L0`` with ``L0`` from ``unstressed``."""
+    given = np.array([w.stiffness for w in model.wires])[model.elements.wire]
+    return np.where(np.isnan(given), model.element_property("axial_stiffness") / unstressed,
+                    given)
+
+
+def lumped_wire_mass(model: Model) -> np.ndarray:
+    """Each node's lumped share of the wires' mass ``(n_nodes,)`` [kg]: half of every
+    element's ``mu L`` at each of its ends, summed in the order of the reference solver's
+    lumped mass matrix (``solvers.assembly.prepare(model, mass='lumped')``: first ends,
+    then second ends, each in element order), so the two agree to the last bit."""
+    half = 0.5 * (model.element_property("mass_per_length") * model.element_lengths())
+    ends = model.nodes.index(model.elements.nodes)
+    return np.bincount(np.concatenate([ends[:, 0], ends[:, 1]]),
+                       weights=np.concatenate([half, half]), minlength=len(model.nodes))
+
+
 def spring_deck(model: Model, unstressed: np.ndarray, *, n_modes: int = 0) -> str:
     """The model as prestressed axial springs and lumped masses (the string physics; no
     bending): the frequency comparison deck.
@@ -168,32 +227,26 @@ def spring_deck(model: Model, unstressed: np.ndarray, *, n_modes: int = 0) -> st
     comes out 2.18x too high (free out of plane it is right), B31 beams and trussed
     catenaries stiffened. Springs are not expanded. Here every element is a SPRINGA whose
     force-elongation line ``F = N0 + k d`` carries its force at the reference geometry
-    (``N0 = k (L - L0)``, ``k`` the reference solver's axial stiffness, ``L0`` from
-    ``unstressed``); the mass is lumped at the
-    nodes (MASS elements, the reference solver's ``mass='lumped'``); gravity is the nodal
-    weight (*CLOAD), as in the reference solver; step 1 NLGEOM static, step 2 *FREQUENCY
-    as a perturbation. Compare against the reference solver with negligible bending
-    stiffness and lumped mass.
+    (``N0 = k (L - L0)``, ``k`` the reference solver's axial stiffness
+    (:func:`axial_spring_constants`), ``L0`` from ``unstressed``); the mass is lumped at the
+    nodes (MASS elements of :func:`lumped_wire_mass`, the reference solver's
+    ``mass='lumped'``); gravity is the nodal weight (*CLOAD), as in the reference solver;
+    step 1 NLGEOM static, step 2 *FREQUENCY as a perturbation. Compare against the
+    reference solver with negligible bending stiffness and lumped mass.
     """
-    from solvers.assembly import axial_spring_constant, prepare
-
     if len(model.masses):
         raise FormatError(Problem("point masses: remove them from both models (this deck "
                                   "lumps the wires' own mass only)"))
-    asm = prepare(model, mass="lumped")
-    k = axial_spring_constant(asm, unstressed)
+    k = axial_spring_constants(model, unstressed)
     N0 = k * (model.element_lengths() - unstressed)
-    lines = ["** catenary-toolkit: CalculiX spring-mass deck of " + model.name, "*HEADING",
-             model.name, "*NODE, NSET=NALL"]
-    lines += [f"{i},{x:.10g},{y:.10g},{z:.10g}" for i, (x, y, z) in
-              zip(model.nodes.ids, model.nodes.xyz, strict=True)]
+    lines = _heading(model, "spring-mass deck", "NALL")
     for i, (e, (a, b)) in enumerate(zip(model.elements.ids, model.elements.nodes,
                                         strict=True)):
         d = unstressed[i]
         lines += [f"*ELEMENT, TYPE=SPRINGA, ELSET=E{e}", f"{e},{a},{b}",
                   f"*SPRING, ELSET=E{e}, NONLINEAR", f"{_f(N0[i] - k[i] * d)},{_f(-d)}",
                   f"{_f(N0[i] + k[i] * d)},{_f(d)}"]
-    mass = asm.M.diagonal()[0::6]
+    mass = lumped_wire_mass(model)
     next_el = int(model.elements.ids.max()) + 1
     for node, m in zip(model.nodes.ids, mass, strict=True):
         if m > 0:
@@ -201,15 +254,11 @@ def spring_deck(model: Model, unstressed: np.ndarray, *, n_modes: int = 0) -> st
                       f"*MASS, ELSET=M{next_el}", _f(m)]
             next_el += 1
     lines += _constraints(model, next_el, translations_only=True, nset="NALL")
-    lines += ["*STEP, NLGEOM, INC=1000", "*STATIC", "0.25,1.", "*CLOAD"]
-    lines += _anchor_loads(model)
-    for node, m in zip(model.nodes.ids, mass, strict=True):
-        for c in range(3):
-            if m > 0 and model.gravity[c]:
-                lines.append(f"{node},{c + 1},{_f(m * model.gravity[c])}")
-    lines += ["*NODE PRINT, NSET=NALL", "U", "*END STEP"]
-    if n_modes:
-        lines += ["*STEP, PERTURBATION", "*FREQUENCY", f"{n_modes}", "*END STEP"]
+    weights = [f"{node},{c + 1},{_f(m * model.gravity[c])}"
+               for node, m in zip(model.nodes.ids, mass, strict=True) for c in range(3)
+               if m > 0 and model.gravity[c]]
+    lines += _static_step(model, weights, increments=4, nset="NALL")
+    lines += _frequency_step(n_modes)
     return "\n".join(lines) + "\n"
 
 

@@ -331,99 +331,130 @@ def _entity(model: Model, element_pos: int) -> str:
 
 
 def check_model(model: Model) -> list[Problem]:
-    """Consistency checks; returns every problem found (empty when the model is sound)."""
-    p: list[Problem] = []
-    nodes, els = model.nodes, model.elements
+    """Consistency checks; returns every problem found (empty when the model is sound).
 
-    def dup(ids, what):
-        uniq, counts = np.unique(ids, return_counts=True)
-        for i in uniq[counts > 1][:5]:
-            p.append(Problem(f"{what} id {i} is used more than once", entity=f"{what} {i}"))
+    Ids and coordinates, wires, conductors, elements, references to nodes and the values
+    of the other entities first; only a model that passes them all is checked for parts
+    that nothing holds (:func:`_check_connected`).
+    """
+    els = model.elements
+    node_pos = model.nodes.index(els.nodes) if len(els) else np.zeros((0, 2), dtype=int)
+    problems = (_check_ids(model) + _check_wires(model) + _check_conductors(model)
+                + _check_elements(model, node_pos) + _check_references(model)
+                + _check_values(model))
+    return problems or _check_connected(model, node_pos)
 
-    dup(nodes.ids, "node")
-    dup(els.ids, "element")
+
+def _repeated(ids: np.ndarray, what: str) -> list[Problem]:
+    """Ids used more than once (the first five)."""
+    uniq, counts = np.unique(ids, return_counts=True)
+    return [Problem(f"{what} id {i} is used more than once", entity=f"{what} {i}")
+            for i in uniq[counts > 1][:5]]
+
+
+def _check_ids(model: Model) -> list[Problem]:
+    """Node and element ids unique, node ids positive, coordinates finite."""
+    nodes = model.nodes
+    p = _repeated(nodes.ids, "node") + _repeated(model.elements.ids, "element")
     bad = np.where(~np.isfinite(nodes.xyz).all(axis=1))[0]
-    for i in bad[:5]:
-        p.append(Problem("coordinates are not finite (NaN or inf)", entity=f"node {nodes.ids[i]}"))
+    p += [Problem("coordinates are not finite (NaN or inf)", entity=f"node {nodes.ids[i]}")
+          for i in bad[:5]]
     if np.any(nodes.ids <= 0):
         first = nodes.ids[nodes.ids <= 0][0]
         p.append(Problem("node ids must be positive", entity=f"node {first}"))
+    return p
 
+
+def _check_wires(model: Model) -> list[Problem]:
+    """Wire names unique; each wire's role, conductor and tension."""
     names = [w.name for w in model.wires]
-    for n in {n for n in names if names.count(n) > 1}:
-        p.append(Problem("wire name used more than once", entity=f"wire {n}"))
+    p = [Problem("wire name used more than once", entity=f"wire {n}")
+         for n in dict.fromkeys(n for n in names if names.count(n) > 1)]
     for w in model.wires:
+        entity = f"wire {w.name}"
         if w.role not in WIRE_ROLES:
             p.append(Problem(f"unknown role '{w.role}' (expected {', '.join(WIRE_ROLES)})",
-                             entity=f"wire {w.name}"))
+                             entity=entity))
         if w.conductor not in model.conductors:
-            p.append(Problem(f"conductor '{w.conductor}' is not defined", entity=f"wire {w.name}"))
+            p.append(Problem(f"conductor '{w.conductor}' is not defined", entity=entity))
         if not math.isfinite(w.tension) or w.tension < 0:
             p.append(Problem(f"tension {w.tension} N must be finite and not negative",
-                             entity=f"wire {w.name}"))
+                             entity=entity))
         elif (w.role in ("contact_wire", "messenger_wire") and w.tension <= 0
               and model.unstressed_length is None):  # its tension sets its pre-strain
             p.append(Problem("a contact wire or messenger needs a positive tension",
-                             entity=f"wire {w.name}"))
-    for c in model.conductors.values():
-        for attr in ("area", "mass_per_length", "youngs_modulus"):
-            if not getattr(c, attr) > 0:
-                p.append(Problem(f"{attr} must be positive", entity=f"conductor {c.name}"))
-
-    node_pos = nodes.index(els.nodes) if len(els) else np.zeros((0, 2), dtype=int)
-    for i in np.where((node_pos < 0).any(axis=1))[0][:5]:
-        p.append(Problem("refers to a node that does not exist", entity=_entity(model, i)))
-    bad_wire = (els.wire < 0) | (els.wire >= len(model.wires))
-    for i in np.where(bad_wire)[0][:5]:
-        p.append(Problem(f"refers to wire index {els.wire[i]} that does not exist",
-                         entity=f"element {els.ids[i]}"))
-    ok = ~(node_pos < 0).any(axis=1) & ~bad_wire
-    if len(els) and ok.any():
-        ends = nodes.xyz[node_pos[ok]]
-        length = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
-        scale = max(float(np.ptp(nodes.xyz, axis=0).max()) if len(nodes) else 1.0, 1.0)
-        for i in np.where(ok)[0][length < 1e-9 * scale][:5]:
-            p.append(Problem("has zero length (both ends at the same point)",
-                             entity=_entity(model, i)))
-        counts = np.bincount(els.wire[ok], minlength=len(model.wires))
-        for w, wire in enumerate(model.wires):
-            if counts[w] == 0:
-                p.append(Problem("has no elements", entity=f"wire {wire.name}"))
-            elif wire.role == "dropper" and counts[w] != 1:
-                p.append(Problem(f"a dropper is one element, found {counts[w]}",
-                                 entity=f"wire {wire.name}"))
-
-    def refs(ids, what):
-        pos = nodes.index(ids)
-        for i in np.where(pos < 0)[0][:5]:
-            p.append(Problem(f"refers to node {ids[i]} that does not exist", entity=what))
-
-    refs(model.masses.node, "point mass")
-    refs(model.springs.node, "spring")
-    refs(model.constraints.node, "constraint")
-    refs(model.forces.node, "force")
-    refs(model.points.node, "survey point")
-    if np.any(~np.isfinite(model.masses.mass)) or np.any(model.masses.mass < 0):
-        p.append(Problem("point masses must be finite and not negative", entity="point mass"))
-    if np.any(~np.isfinite(model.springs.stiffness)) or np.any(model.springs.stiffness < 0):
-        p.append(Problem("spring stiffness must be finite and not negative (rigid supports "
-                         "are constraints)", entity="spring"))
-    if not np.all(np.isfinite(model.forces.vector)):
-        p.append(Problem("force vectors must be finite", entity="force"))
-    if model.springs.offset.shape != model.springs.stiffness.shape or not np.all(
-            np.isfinite(model.springs.offset)):
-        p.append(Problem("spring offsets must be finite, one (x, y, z) per spring",
-                         entity="spring"))
-    if model.unstressed_length is not None:
-        ul = model.unstressed_length
-        if ul.shape != (len(els),) or not np.all(np.isfinite(ul)) or np.any(ul <= 0):
-            p.append(Problem("unstressed lengths must be positive, one per element",
-                             entity="unstressed_length"))
-    if not np.all(np.isfinite(model.gravity)):
-        p.append(Problem("gravity must be finite", entity="gravity"))
-    if not p:
-        p.extend(_check_connected(model, node_pos))
+                             entity=entity))
     return p
+
+
+def _check_conductors(model: Model) -> list[Problem]:
+    """Area, mass per length and Young's modulus of every conductor positive."""
+    return [Problem(f"{attr} must be positive", entity=f"conductor {c.name}")
+            for c in model.conductors.values()
+            for attr in ("area", "mass_per_length", "youngs_modulus")
+            if not getattr(c, attr) > 0]
+
+
+def _check_elements(model: Model, node_pos: np.ndarray) -> list[Problem]:
+    """Elements on existing nodes and wires, of non-zero length; every wire has elements,
+    a dropper exactly one. ``node_pos``: ``(m, 2)`` positions of the end nodes (-1: none)."""
+    nodes, els = model.nodes, model.elements
+    p = [Problem("refers to a node that does not exist", entity=_entity(model, i))
+         for i in np.where((node_pos < 0).any(axis=1))[0][:5]]
+    bad_wire = (els.wire < 0) | (els.wire >= len(model.wires))
+    p += [Problem(f"refers to wire index {els.wire[i]} that does not exist",
+                  entity=f"element {els.ids[i]}") for i in np.where(bad_wire)[0][:5]]
+    ok = ~(node_pos < 0).any(axis=1) & ~bad_wire
+    if not (len(els) and ok.any()):
+        return p
+    ends = nodes.xyz[node_pos[ok]]
+    length = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+    scale = max(float(np.ptp(nodes.xyz, axis=0).max()) if len(nodes) else 1.0, 1.0)
+    p += [Problem("has zero length (both ends at the same point)", entity=_entity(model, i))
+          for i in np.where(ok)[0][length < 1e-9 * scale][:5]]
+    counts = np.bincount(els.wire[ok], minlength=len(model.wires))
+    for w, wire in enumerate(model.wires):
+        if counts[w] == 0:
+            p.append(Problem("has no elements", entity=f"wire {wire.name}"))
+        elif wire.role == "dropper" and counts[w] != 1:
+            p.append(Problem(f"a dropper is one element, found {counts[w]}",
+                             entity=f"wire {wire.name}"))
+    return p
+
+
+def _check_references(model: Model) -> list[Problem]:
+    """Point masses, springs, constraints, forces and survey points on existing nodes."""
+    p = []
+    for ids, what in ((model.masses.node, "point mass"), (model.springs.node, "spring"),
+                      (model.constraints.node, "constraint"), (model.forces.node, "force"),
+                      (model.points.node, "survey point")):
+        pos = model.nodes.index(ids)
+        p += [Problem(f"refers to node {ids[i]} that does not exist", entity=what)
+              for i in np.where(pos < 0)[0][:5]]
+    return p
+
+
+def _check_values(model: Model) -> list[Problem]:
+    """Masses, spring stiffnesses and offsets, forces, unstressed lengths and gravity
+    finite and in range."""
+    masses, springs = model.masses, model.springs
+    ul = model.unstressed_length
+    checks = [
+        (np.all(np.isfinite(masses.mass)) and not np.any(masses.mass < 0), "point mass",
+         "point masses must be finite and not negative"),
+        (np.all(np.isfinite(springs.stiffness)) and not np.any(springs.stiffness < 0),
+         "spring", "spring stiffness must be finite and not negative (rigid supports are "
+         "constraints)"),
+        (np.all(np.isfinite(model.forces.vector)), "force", "force vectors must be finite"),
+        (springs.offset.shape == springs.stiffness.shape
+         and np.all(np.isfinite(springs.offset)), "spring",
+         "spring offsets must be finite, one (x, y, z) per spring"),
+        (ul is None or (ul.shape == (len(model.elements),) and np.all(np.isfinite(ul))
+                        and not np.any(ul <= 0)), "unstressed_length",
+         "unstressed lengths must be positive, one per element"),
+        (np.all(np.isfinite(model.gravity)), "gravity", "gravity must be finite"),
+    ]
+    return [Problem(message, entity=entity) for ok, entity, message in checks if not ok]
 
 
 def _check_connected(model: Model, node_pos: np.ndarray) -> list[Problem]:

@@ -92,3 +92,21 @@ def test_prestressed_modes_against_calculix(tmp_path, case):
     assert len(ours) > 15
     np.testing.assert_allclose(c_modes.frequencies[:len(ours)], ours, rtol=1e-5)
     assert c_modes.frequencies[len(ours)] >= 10.0  # and none missing below 10 Hz
+
+
+@pytest.mark.parametrize("stiffness", [float("nan"), 1e5])
+def test_spring_deck_holds_the_reference_solvers_stiffness_and_lumped_mass(stiffness):
+    """The spring-mass deck's k and nodal masses are the reference solver's, to the bit
+    (catenary_io computes them itself: it does not import the solver)."""
+    from catenary_io.calculix import axial_spring_constants, lumped_wire_mass
+    from solvers.assembly import axial_spring_constant
+
+    design = benchmark(2).with_changes(dropper_stiffness=stiffness)
+    model = build_model(generate(design)).replace(masses=PointMasses([], [], [], []))
+    asm = prepare(model, mass="lumped")
+    unstressed = asm.unstressed * (1 - 1e-4)
+    assert np.array_equal(axial_spring_constants(model, unstressed),
+                          axial_spring_constant(asm, unstressed))
+    diagonal = asm.M.diagonal()
+    for k in range(3):
+        assert np.array_equal(lumped_wire_mass(model), diagonal[k::6])
