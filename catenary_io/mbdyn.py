@@ -167,10 +167,10 @@ def normal_coordinates(M, K, D=None) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return V, np.eye(r), np.diag(lam), Dn
 
 
-def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coordinates):
-    """The file as chunks of text (so that a large body streams to disk)."""
-    if coordinates not in COORDINATES:
-        raise InputError(f"coordinates {coordinates!r}: expected one of {', '.join(COORDINATES)}")
+def _export_nodes(body, node_ids, xyz, tensions, all_masses):
+    """``(node_ids, xyz, pos)``: the nodes checked and, with ``all_masses``, every other
+    node carrying mass appended; ``pos``: their positions in the body (None without
+    nodal masses)."""
     node_ids = np.asarray(node_ids, int)
     xyz = np.asarray(xyz, float)
     if len(np.unique(node_ids)) != len(node_ids):
@@ -179,19 +179,24 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coord
         raise InputError(f"xyz must be ({len(node_ids)}, 3), not {xyz.shape}")
     if tensions is not None and np.shape(tensions) != (len(body.groups),):
         raise InputError(f"tensions: one per tension group {body.groups}")
-    have_mass = body.node_mass is not None and body.xyz is not None
-    if not have_mass:
+    if body.node_mass is None or body.xyz is None:
         log.warning("body without nodal masses: no inertia record groups (11, 12); the "
                     "modal element must be clamped")
-    else:
-        pos = _positions(body, node_ids)
-        scale = max(float(np.ptp(body.xyz, axis=0).max()), 1.0)
-        if not np.allclose(xyz, body.xyz[pos], rtol=0, atol=1e-9 * scale):
-            raise InputError("xyz must be the body's node positions (body.xyz): the "
-                             "inertia record groups use them")
-        if all_masses:
-            pos = np.concatenate([pos, np.setdiff1d(np.flatnonzero(body.node_mass > 0), pos)])
-            node_ids, xyz = body.node_ids[pos], body.xyz[pos]
+        return node_ids, xyz, None
+    pos = _positions(body, node_ids)
+    scale = max(float(np.ptp(body.xyz, axis=0).max()), 1.0)
+    if not np.allclose(xyz, body.xyz[pos], rtol=0, atol=1e-9 * scale):
+        raise InputError("xyz must be the body's node positions (body.xyz): the "
+                         "inertia record groups use them")
+    if all_masses:
+        pos = np.concatenate([pos, np.setdiff1d(np.flatnonzero(body.node_mass > 0), pos)])
+        node_ids, xyz = body.node_ids[pos], body.xyz[pos]
+    return node_ids, xyz, pos
+
+
+def _modal_data(body, node_ids, damping, tensions, coordinates):
+    """``(matrices {group: (r, r)}, shapes (r, n, 6), coordinate names)`` in the
+    coordinates asked for."""
     M = body.mass(tensions)
     K = body.stiffness(tensions)
     mats = {9: 0.5 * (M + M.T), 10: 0.5 * (K + K.T)}
@@ -209,10 +214,11 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coord
         shapes = np.einsum("rnc,rs->snc", shapes, V)
         f = np.sqrt(np.abs(np.diag(mats[10]))) / (2 * np.pi)
         names = [f"free-interface mode {k + 1} ({v:.6g} Hz)" for k, v in enumerate(f)]
-    for name, A in [("xyz", xyz), ("shapes", shapes)] + [(TITLES[k], A) for k, A in
-                                                         mats.items()]:
-        if not np.all(np.isfinite(A)):
-            raise InputError(f"MBDyn .fem: {name} has values that are not finite")
+    return mats, shapes, names
+
+
+def _head(body, node_ids, xyz, title, tensions, coordinates) -> list[str]:
+    """The lines before the first mode: comments, record groups 1-7 and 8's header."""
     n, r = len(node_ids), body.size
     title = " ".join(str(title or "reduced catenary").split())[:200]
     t = body.tensions if tensions is None else np.asarray(tensions, float)
@@ -236,22 +242,38 @@ def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coord
         head += ["**", f"** RECORD GROUP {k}, {TITLES[k]}"] + ["0"] * r
     for k in range(3):
         head += ["**", f"** RECORD GROUP {5 + k}, {TITLES[5 + k]}"] + _rows(xyz[:, k:k + 1])
-    head += ["**", "** RECORD GROUP 8, MODE SHAPES"]
-    yield "\n".join(head) + "\n"
+    return head + ["**", "** RECORD GROUP 8, MODE SHAPES"]
+
+
+def _inertia_lines(body, pos, all_masses) -> list[str]:
+    """Record groups 11 (every exported node's mass, with ``all_masses``) and 12."""
+    lines = []
+    if all_masses:
+        m = body.node_mass[pos]
+        lines += ["**", "** RECORD GROUP 11, DIAGONAL OF LUMPED MASS MATRIX"]
+        lines += _rows(np.column_stack([m, m, m, np.zeros((len(pos), 3))]))
+    total, center, J = rigid_inertia(body.node_mass, body.xyz)
+    lines += ["**", "** RECORD GROUP 12, GLOBAL INERTIA PROPERTIES"]
+    return lines + _rows([[total]]) + _rows(center) + _rows(J)
+
+
+def _fem_chunks(body, node_ids, xyz, damping, title, tensions, all_masses, coordinates):
+    """The file as chunks of text (so that a large body streams to disk)."""
+    if coordinates not in COORDINATES:
+        raise InputError(f"coordinates {coordinates!r}: expected one of {', '.join(COORDINATES)}")
+    node_ids, xyz, pos = _export_nodes(body, node_ids, xyz, tensions, all_masses)
+    mats, shapes, names = _modal_data(body, node_ids, damping, tensions, coordinates)
+    for name, A in [("xyz", xyz), ("shapes", shapes)] + [(TITLES[k], A) for k, A in
+                                                         mats.items()]:
+        if not np.all(np.isfinite(A)):
+            raise InputError(f"MBDyn .fem: {name} has values that are not finite")
+    yield "\n".join(_head(body, node_ids, xyz, title, tensions, coordinates)) + "\n"
     for j, name in enumerate(names):
         yield "\n".join([f"**    NORMAL MODE SHAPE #  {j + 1}: {name}"] + _rows(shapes[j])) + "\n"
     for k in (9, 10):
         yield "\n".join(["**", f"** RECORD GROUP {k}, {TITLES[k]}"] + _rows(mats[k])) + "\n"
-    if have_mass:
-        lines = []
-        if all_masses:
-            m = body.node_mass[pos]
-            lines += ["**", "** RECORD GROUP 11, DIAGONAL OF LUMPED MASS MATRIX"]
-            lines += _rows(np.column_stack([m, m, m, np.zeros((n, 3))]))
-        total, center, J = rigid_inertia(body.node_mass, body.xyz)
-        lines += ["**", "** RECORD GROUP 12, GLOBAL INERTIA PROPERTIES"]
-        lines += _rows([[total]]) + _rows(center) + _rows(J)
-        yield "\n".join(lines) + "\n"
+    if pos is not None:
+        yield "\n".join(_inertia_lines(body, pos, all_masses)) + "\n"
     if 13 in mats:
         yield "\n".join(["**", "** RECORD GROUP 13, MODAL DAMPING MATRIX"]
                         + _rows(mats[13])) + "\n"
