@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> None:
 
     signals.install()
     try:
-        cli.main(args=argv, standalone_mode=False)
+        cli.main(args=argv, prog_name="catenary", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)

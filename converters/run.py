@@ -39,10 +39,17 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from catenary_io import atomic
 from catenary_io.errors import CatenaryError, InputError, Problem
 from converters import signals
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from catenary_io.model import Model
+    from converters.solve import SolveOutputs
 
 log = logging.getLogger(__name__)
 DEFAULT_LINE = "laka"
@@ -351,10 +358,10 @@ class RunContext:
     folder: Path
     stages: list[Stage] = field(default_factory=list)
     figures: dict[str, list[tuple[Path, str]]] = field(default_factory=dict)
-    model: object | None = None          # catenary_io.model.Model, as loaded
-    summary: dict | None = None          # catenary_io.summary.summarize(model)
-    solved: object | None = None         # converters.solve.SolveOutputs (form-found)
-    frequencies: object | None = None    # the solver's natural frequencies [Hz]
+    model: Model | None = None              # the line as loaded
+    summary: dict | None = None             # catenary_io.summary.summarize(model)
+    solved: SolveOutputs | None = None      # the solver stage's (its model form-found)
+    frequencies: np.ndarray | None = None   # the solver's natural frequencies [Hz]
     reduction: dict | None = None        # the body's (or chain's) numeric checks
     interaction: dict | None = None      # statistics rows and a note, for the report
     en50318: dict | None = None          # converters.en50318.reference_case's report
