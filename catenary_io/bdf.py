@@ -239,48 +239,86 @@ def build_bdf(model: Model, variant: str = "sol106", settings: DeckSettings | No
     n_beams = int(np.sum(model.element_roles != "dropper"))
     nl = {**default_nlparm(n_beams), **s.nlparm}
     if variant == "restart103":  # a restart submits only what changes (QRG RESTART)
-        eig = eigrl_for(variant, s)
-        bdf.add_eigrl(EIGRL_ID, v1=eig[0], v2=eig[1], nd=eig[2])
-        # from the last loop of subcase 1 (QRG LOOPID: the default of a SOL 106 restart);
-        # NMLOOP: the nonlinear stiffness (QRG ESE remark 7, "a PARAM NMLOOP restart")
-        bdf.add_param("SUBCASID", [1])
-        bdf.add_param("NMLOOP", [int(nl["ninc"])])
-        _case_control(bdf, variant, False, s)
+        _restart_bulk(bdf, s, nl)
         return bdf
     linear = variant == "linear"
     planar = model.is_planar
     for nid, xyz in zip(model.nodes.ids, model.nodes.xyz, strict=True):
         bdf.add_grid(int(nid), xyz, ps="246" if planar else "")
     eps = np.zeros(len(model.elements)) if linear else prestrain(model)
-    k_dropper = dropper_stiffness(model)
-    lengths = model.element_lengths()
-    ends_xyz = model.element_xyz()
     mats = _Materials(bdf, model, linear)
     # slack droppers (opt-in, see DeckSettings): nonlinear elastic in SOL 106 only
     tension_only = s.slack_droppers and variant in ("sol106", "sol106modes")
+    _elements(bdf, model, eps, mats, tension_only)
+    _masses_springs_constraints(bdf, model, planar, mats)
+    _loads(bdf, model)
+    with_temp = not linear and bool(np.any(eps != 0.0))
+    if with_temp:
+        bdf.add_tempd(TEMP_LOAD_ID, PRESTRAIN_DT, comment="pre-strain field (see MAT1 A)")
+        bdf.add_tempd(TEMP_INIT_ID, 0.0, comment="stress-free temperature")
+    _analysis(bdf, variant, s, nl)
+    _case_control(bdf, variant, with_temp, s)
+    return bdf
+
+
+def _restart_bulk(bdf, s: DeckSettings, nl: dict) -> None:
+    """The restart103 deck: its EIGRL and the loop it restarts from, nothing of the model."""
+    _add_eigrl(bdf, "restart103", s)
+    # from the last loop of subcase 1 (QRG LOOPID: the default of a SOL 106 restart);
+    # NMLOOP: the nonlinear stiffness (QRG ESE remark 7, "a PARAM NMLOOP restart")
+    bdf.add_param("SUBCASID", [1])
+    bdf.add_param("NMLOOP", [int(nl["ninc"])])
+    _case_control(bdf, "restart103", False, s)
+
+
+def _add_eigrl(bdf, variant: str, s: DeckSettings) -> None:
+    eig = eigrl_for(variant, s)
+    bdf.add_eigrl(EIGRL_ID, v1=eig[0], v2=eig[1], nd=eig[2])
+
+
+def _elements(bdf, model: Model, eps: np.ndarray, mats: _Materials,
+              tension_only: bool) -> None:
+    """Every wire's elements with their properties and materials, wire by wire: a CROD
+    for each dropper, CBEAMs (CBARs in the linear variant) for the other wires. ``eps``:
+    each element's pre-strain ``(m,)``."""
+    k_dropper = dropper_stiffness(model)
+    lengths = model.element_lengths()
+    ends_xyz = model.element_xyz()
     for w_idx, w in enumerate(model.wires):
         sel = np.where(model.elements.wire == w_idx)[0]
-        c = model.conductors[w.conductor]
         tag = (f"catenary-wire {w.name} role={w.role} section={w.section} "
                f"conductor={w.conductor}")
         if w.role == "dropper":
             e = sel[0]
-            mid = mats.material(w.conductor, eps[e], tension_only)
-            area = k_dropper[e] * lengths[e] / c.youngs_modulus  # EA / L = k
-            pid = mats._id()
-            bdf.add_prod(pid, mid, area,
-                         nsm=c.mass_per_length - c.mass_per_length / c.area * area)
-            n1, n2 = (int(v) for v in model.elements.nodes[e])
-            bdf.add_crod(int(model.elements.ids[e]), pid, [n1, n2], comment=tag)
+            _dropper_rod(bdf, model, e, eps[e], k_dropper[e] * lengths[e], mats,
+                         tension_only, tag)
             continue
         vecs = _orientation(ends_xyz[sel, 1] - ends_xyz[sel, 0])
+        add = bdf.add_cbar if mats.linear else bdf.add_cbeam
         for j, (e, v) in enumerate(zip(sel, vecs, strict=True)):
             pid = mats.beam_property(w.conductor, mats.material(w.conductor, eps[e]))
             n1, n2 = (int(x) for x in model.elements.nodes[e])
-            add = bdf.add_cbar if linear else bdf.add_cbeam
             add(int(model.elements.ids[e]), pid, [n1, n2], list(v), None,
                 comment=tag if j == 0 else "")
-    _masses_springs_constraints(bdf, model, planar, mats)
+
+
+def _dropper_rod(bdf, model: Model, e: int, eps: float, k_length: float, mats: _Materials,
+                 tension_only: bool, tag: str) -> None:
+    """The CROD and PROD of the dropper at element position ``e``: its area ``A = k L / E``
+    gives the rod the dropper's stiffness ``k`` (``k_length``: k L [N]), its NSM the mass."""
+    conductor = model.wires[model.elements.wire[e]].conductor
+    c = model.conductors[conductor]
+    mid = mats.material(conductor, eps, tension_only)
+    area = k_length / c.youngs_modulus  # EA / L = k
+    pid = mats._id()
+    bdf.add_prod(pid, mid, area, nsm=c.mass_per_length - c.mass_per_length / c.area * area)
+    n1, n2 = (int(v) for v in model.elements.nodes[e])
+    bdf.add_crod(int(model.elements.ids[e]), pid, [n1, n2], comment=tag)
+
+
+def _loads(bdf, model: Model) -> None:
+    """FORCE of each anchor tension, FORCE preloads of the springs' offsets, GRAV and the
+    LOAD that combines them."""
     for node, vec in zip(model.forces.node, model.forces.vector, strict=True):
         mag = float(np.linalg.norm(vec))
         if mag:
@@ -298,30 +336,26 @@ def build_bdf(model: Model, variant: str = "sol106", settings: DeckSettings | No
     grav = bdf.loads[GRAV_ID][-1]
     grav.mb = None  # field 8 blank: MB only concerns partitioned superelements (QRG GRAV)
     bdf.add_load(LOAD_ID, 1.0, [1.0, 1.0], [FORCE_ID, GRAV_ID])
-    with_temp = not linear and bool(np.any(eps != 0.0))
-    if with_temp:
-        bdf.add_tempd(TEMP_LOAD_ID, PRESTRAIN_DT, comment="pre-strain field (see MAT1 A)")
-        bdf.add_tempd(TEMP_INIT_ID, 0.0, comment="stress-free temperature")
+
+
+def _analysis(bdf, variant: str, s: DeckSettings, nl: dict) -> None:
+    """PARAMs, NLPARM (``nl``: its fields) and EIGRL of the variant."""
     bdf.add_param("WTMASS", [1.0])
     bdf.add_param("POST", [-1])
     bdf.add_param("AUTOSPC", ["YES"])
     if variant in ("sol106", "sol106modes"):
         bdf.add_param("LGDISP", [1])
-        n = nl
-        bdf.add_nlparm(NLPARM_ID, ninc=n["ninc"], kmethod=n["kmethod"], kstep=n["kstep"],
-                       max_iter=n["maxiter"], conv=n["conv"], int_out=n["intout"],
-                       eps_u=n["epsu"], eps_p=n["epsp"], eps_w=n["epsw"], max_div=n["maxdiv"],
-                       max_bisect=n["maxbis"])
+        bdf.add_nlparm(NLPARM_ID, ninc=nl["ninc"], kmethod=nl["kmethod"], kstep=nl["kstep"],
+                       max_iter=nl["maxiter"], conv=nl["conv"], int_out=nl["intout"],
+                       eps_u=nl["epsu"], eps_p=nl["epsp"], eps_w=nl["epsw"],
+                       max_div=nl["maxdiv"], max_bisect=nl["maxbis"])
     if variant == "sol106modes":
         # QRG 2022.4 NMLOOP: modes "at the last iteration loop of each subcase" (the final
         # converged load, whatever the bisections); NINC is also the last loop's number
         # where a release reads the value as a loop id and the run did not bisect
         bdf.add_param("NMLOOP", [int(nl["ninc"])])
     if variant != "sol106":
-        eig = eigrl_for(variant, s)
-        bdf.add_eigrl(EIGRL_ID, v1=eig[0], v2=eig[1], nd=eig[2])
-    _case_control(bdf, variant, with_temp, s)
-    return bdf
+        _add_eigrl(bdf, variant, s)
 
 
 def _masses_springs_constraints(bdf, model: Model, planar: bool, mats: _Materials) -> None:
