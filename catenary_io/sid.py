@@ -250,79 +250,124 @@ def read_sid(path: str | Path) -> dict:
     ``ielastq`` name of the form ``... : f Hz`` (NaN where there is none)."""
     path = Path(path)
     where = str(path)
+    lines = _lines(path, where)
+    out = _header(lines, where)
+    outline = _Outline(out, where)
+    for number, raw in enumerate(lines[1:], start=2):
+        s = raw.strip()
+        if s and not s.startswith("!"):  # neither is written; older files had comments
+            outline.read(number, s)
+    if outline.stack:
+        raise InputError(Problem(f"unclosed '{outline.stack[-1]}'", where))
+    _check_complete(out, where)
+    out["refmod"]["nelastq"] = int(out["refmod"]["nelastq"])
+    return out
+
+
+def _lines(path: Path, where: str) -> list[str]:
     try:
-        lines = path.read_text("utf-8").splitlines()
+        return path.read_text("utf-8").splitlines()
     except (FileNotFoundError, UnicodeDecodeError) as exc:
         raise FormatError(Problem(f"cannot read ({exc.__class__.__name__})", where)) from None
+
+
+def _header(lines: list[str], where: str) -> dict:
+    """The reader's result with the first line's counts and text (no nodes yet)."""
     head = _HEAD.match(lines[0]) if lines else None
     if head is None:
         raise FormatError(Problem(f"no first line 'N M {FIRST_LINE}': not a SID_FEM file",
                                   where, 1))
     flag = re.search(r"Geo_Stiff=\s*(\w+)", head.group(3))
-    out: dict = {"header": {"nodes": int(head.group(1)), "modes": int(head.group(2)),
-                            "geo_stiff": None if flag is None else flag.group(1) == "yes",
-                            "text": head.group(3).strip()},
-                 "nodes": []}
-    stack: list[str] = []
-    block = node = None
+    return {"header": {"nodes": int(head.group(1)), "modes": int(head.group(2)),
+                       "geo_stiff": None if flag is None else flag.group(1) == "yes",
+                       "text": head.group(3).strip()},
+            "nodes": []}
 
-    def fail(number, message):
-        raise InputError(Problem(message, where, number))
 
-    for number, raw in enumerate(lines[1:], start=2):
-        s = raw.strip()
-        if not s or s.startswith("!"):  # neither is written; older files had comments
-            continue
-        if block is not None:
-            if s.lower() == f"end {block['name'].lower()}":
-                _finish(block, fail, number)
-                (node if node is not None else out)[block.pop("name")] = block
-                block = None
-                continue
-            m = _ENTRY.match(s)
-            if m:
-                block["entries"].append((number,) + m.groups())
-                continue
-            f = _FIELD.match(s)
-            if f and f.group(1) in TAYLOR_FIELDS:
-                block[f.group(1)] = int(f.group(2))
-                continue
-            fail(number, f"unexpected line in Taylor block {block['name']}: {s[:40]}")
-        top = stack[-1] if stack else None
+class _Outline:
+    """Reads the lines after the first one into ``out``: the open levels of the outline
+    (``stack``: part, modal, frame, refmod), the node and the Taylor block being read."""
+
+    def __init__(self, out: dict, where: str):
+        self.out, self.where = out, where
+        self.stack: list[str] = []
+        self.block: dict | None = None
+        self.node: dict | None = None
+
+    def fail(self, number: int, message: str):
+        raise InputError(Problem(message, self.where, number))
+
+    def read(self, number: int, s: str) -> None:
+        """One stripped, non-empty line ``s`` at line ``number``."""
+        if self.block is not None:
+            self._block_line(number, s)
+            return
+        top = self.stack[-1] if self.stack else None
         word = "new modal" if re.fullmatch(r"new modal\s*=?", s) else s
         if word in _OPENS and _OPENS[word][0] == top:
-            stack.append(_OPENS[word][1])
+            self.stack.append(_OPENS[word][1])
         elif s in ("end part", "end modal", "end frame"):
             want = s.split()[1]
             if top != want:
-                fail(number, f"'{s}' without '{want}'")
-            stack.pop()
+                self.fail(number, f"'{s}' without '{want}'")
+            self.stack.pop()
         elif s == "refmod" and top == "modal":
-            out["refmod"] = {"names": []}
-            stack.append("refmod")
+            self.out["refmod"] = {"names": []}
+            self.stack.append("refmod")
         elif s == "end refmod" and top == "refmod":
-            stack.pop()
+            self.stack.pop()
         elif top == "refmod":
-            named, value = _INDEXED.match(s), _REFMOD.match(s)
-            if named:
-                out["refmod"]["names"].append(named.group(2).strip())
-            elif value:
-                out["refmod"][value.group(1)] = _value(value.group(2))
-            else:
-                fail(number, f"unexpected line in refmod: {s[:40]}")
-        elif top == "frame" and s.startswith("new node"):
-            node = {"id": int(s.split("=")[1])}
+            self._refmod_line(number, s)
+        else:
+            self._node_or_block(number, s, top)
+
+    def _refmod_line(self, number: int, s: str) -> None:
+        named, value = _INDEXED.match(s), _REFMOD.match(s)
+        if named:
+            self.out["refmod"]["names"].append(named.group(2).strip())
+        elif value:
+            self.out["refmod"][value.group(1)] = _value(value.group(2))
+        else:
+            self.fail(number, f"unexpected line in refmod: {s[:40]}")
+
+    def _node_or_block(self, number: int, s: str, top: str | None) -> None:
+        """A node's start, end or rframe in the frame, or the start of a Taylor block: of
+        the node being read, else of the body."""
+        node = self.node
+        if top == "frame" and s.startswith("new node"):
+            self.node = {"id": int(s.split("=")[1])}
         elif top == "frame" and s == "end node" and node is not None:
-            out["nodes"].append(node)
-            node = None
+            self.out["nodes"].append(node)
+            self.node = None
         elif node is not None and s.startswith("rframe"):
             node["rframe"] = s.split("=", 1)[1].strip()
         elif s in (NODE_BLOCKS if node is not None else BODY_BLOCKS if top == "modal" else ()):
-            block = {"name": s, "entries": []}
+            self.block = {"name": s, "entries": []}
         else:
-            fail(number, f"unexpected line: {s[:40]}")
-    if stack:
-        raise InputError(Problem(f"unclosed '{stack[-1]}'", where))
+            self.fail(number, f"unexpected line: {s[:40]}")
+
+    def _block_line(self, number: int, s: str) -> None:
+        """A line of the open Taylor block: an entry, a field or its end."""
+        block = self.block
+        if s.lower() == f"end {block['name'].lower()}":
+            _finish(block, self.fail, number)
+            (self.node if self.node is not None else self.out)[block.pop("name")] = block
+            self.block = None
+            return
+        m = _ENTRY.match(s)
+        if m:
+            block["entries"].append((number,) + m.groups())
+            return
+        f = _FIELD.match(s)
+        if f and f.group(1) in TAYLOR_FIELDS:
+            block[f.group(1)] = int(f.group(2))
+            return
+        self.fail(number, f"unexpected line in Taylor block {block['name']}: {s[:40]}")
+
+
+def _check_complete(out: dict, where: str) -> None:
+    """Every body block and refmod present, the counts those of the first line; sets
+    refmod's ``hz``."""
     missing = [b for b in BODY_BLOCKS if b not in out]
     if missing or "refmod" not in out:
         raise InputError(Problem(f"missing blocks: {', '.join(missing or ['refmod'])}",
@@ -339,8 +384,6 @@ def read_sid(path: str | Path) -> dict:
                                 f"{out['header']['modes']} modes", where, 1))
     if problems:
         raise InputError(problems)
-    refmod["nelastq"] = int(refmod["nelastq"])
-    return out
 
 
 def _finish(block, fail, number):
