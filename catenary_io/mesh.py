@@ -328,118 +328,159 @@ def _segment(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
 
 def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, divisions,
           lib: Library) -> Model:
-    xyz: list[np.ndarray] = []
-    joint_node: dict[str, int] = {}
-    el_nodes: list[np.ndarray] = []
-    el_wire: list[np.ndarray] = []
-    model_wires: list[Wire] = []
-    pt_node, pt_wire, pt_xyz, pt_rows = [], [], [], []
-    n_nodes = 0
+    """The model of a checked survey: the wires' nodes and elements, then the droppers,
+    then what the points carry (constraints, tensions, masses, springs)."""
+    mesh = _Mesh(lib)
+    for index, (name, w) in enumerate(wires.items()):
+        mesh.add_wire(index, w, by_wire[name], divisions[name], _element_length(survey, w))
+    for d in survey.droppers:
+        mesh.add_dropper(d, survey, wires)
+    wire_index = {name: i for i, name in enumerate(wires)}
+    for node, p in zip(mesh.pt_node, mesh.pt_rows, strict=True):
+        w = wires[p.wire]
+        mesh.hold(node, p, w.tension, p is by_wire[p.wire][0], wire_index[p.wire])
+        mesh.add_component(node, p)
+    try:
+        return mesh.model(survey)
+    except ModelError as exc:  # a check the survey checks missed
+        lines = _entity_lines(survey, wires, mesh.pt_node, mesh.pt_rows,
+                              np.vstack(mesh.el_nodes), np.concatenate(mesh.el_wire))
+        raise ModelError([dataclasses.replace(q, file=survey.source, line=lines(q.entity))
+                          for q in exc.problems]) from None
 
-    def new_nodes(coords: np.ndarray) -> np.ndarray:
-        nonlocal n_nodes
-        ids = np.arange(n_nodes + 1, n_nodes + 1 + len(coords))
-        xyz.append(coords)
-        n_nodes += len(coords)
+
+class _Mesh:
+    """The model's entities as :func:`_mesh` collects them (nodes numbered from 1 in the
+    order they are made, elements likewise)."""
+
+    def __init__(self, lib: Library):
+        self.lib = lib
+        self.xyz: list[np.ndarray] = []
+        self.n_nodes = 0
+        self.joint_node: dict[str, int] = {}
+        self.el_nodes: list[np.ndarray] = []
+        self.el_wire: list[np.ndarray] = []
+        self.wires: list[Wire] = []
+        self.pt_node: list[int] = []
+        self.pt_wire: list[int] = []
+        self.pt_xyz: list[np.ndarray] = []
+        self.pt_rows: list[PointRow] = []
+        self.masses: list[tuple[int, float, str, str]] = []
+        self.fixed: dict[int, np.ndarray] = {}
+        self.springs: list[tuple[int, tuple, str, str]] = []
+        self.forces: list[tuple[int, np.ndarray, int]] = []
+
+    def new_nodes(self, coords: np.ndarray) -> np.ndarray:
+        """Ids of new nodes at ``coords`` ``(k, 3)`` [m]."""
+        ids = np.arange(self.n_nodes + 1, self.n_nodes + 1 + len(coords))
+        self.xyz.append(coords)
+        self.n_nodes += len(coords)
         return ids
 
-    for index, (name, w) in enumerate(wires.items()):
-        model_wires.append(Wire(w.name, w.role, w.section, w.conductor, w.tension,
-                                element_length=_element_length(survey, w)))
+    def add_wire(self, index: int, w: WireRow, pts: list[PointRow], divisions: np.ndarray,
+                 element_length: float) -> None:
+        """Wire ``index``: a node at each point (one per joint), ``divisions`` elements
+        between consecutive points, the elements a chain along the points."""
+        self.wires.append(Wire(w.name, w.role, w.section, w.conductor, w.tension,
+                               element_length=element_length))
         chain: list[int] = []
-        pts = by_wire[name]
         for k, p in enumerate(pts):
             here = np.array([p.x, p.y, p.z])
             if k > 0:
                 prev = np.array([pts[k - 1].x, pts[k - 1].y, pts[k - 1].z])
-                chain.extend(new_nodes(_segment(prev, here, int(divisions[name][k - 1]))))
-            if p.joint and p.joint in joint_node:
-                node = joint_node[p.joint]
+                chain.extend(self.new_nodes(_segment(prev, here, int(divisions[k - 1]))))
+            if p.joint and p.joint in self.joint_node:
+                node = self.joint_node[p.joint]
             else:
-                node = int(new_nodes(here[None])[0])
+                node = int(self.new_nodes(here[None])[0])
                 if p.joint:
-                    joint_node[p.joint] = node
+                    self.joint_node[p.joint] = node
             chain.append(node)
-            pt_node.append(node)
-            pt_wire.append(index)
-            pt_xyz.append(here)
-            pt_rows.append(p)
+            self.pt_node.append(node)
+            self.pt_wire.append(index)
+            self.pt_xyz.append(here)
+            self.pt_rows.append(p)
         chain_arr = np.asarray(chain)
-        el_nodes.append(np.column_stack([chain_arr[:-1], chain_arr[1:]]))
-        el_wire.append(np.full(len(chain_arr) - 1, index))
+        self.el_nodes.append(np.column_stack([chain_arr[:-1], chain_arr[1:]]))
+        self.el_wire.append(np.full(len(chain_arr) - 1, index))
 
-    masses: list[tuple[int, float, str, str]] = []
-    for d in survey.droppers:
-        index = len(model_wires)
-        top, bottom = joint_node[d.top], joint_node[d.bottom]
+    def add_dropper(self, d: DropperRow, survey: Survey, wires: dict[str, WireRow]) -> None:
+        """One element between the dropper's joints, and its clamps' masses."""
+        index = len(self.wires)
+        top, bottom = self.joint_node[d.top], self.joint_node[d.bottom]
         section = d.section or next(p.wire for p in survey.points if p.joint == d.bottom)
         if not d.section:
             section = wires[section].section
         spec = DropperSpec(d.top, d.bottom, d.top_clamp or "clamp-dropper-mw",
                            d.bottom_clamp or "clamp-dropper-cw", d.top_mass, d.bottom_mass)
-        model_wires.append(Wire(d.name, "dropper", section, d.conductor, 0.0,
-                                stiffness=d.stiffness, dropper=spec))
-        el_nodes.append(np.array([[top, bottom]]))
-        el_wire.append(np.array([index]))
+        self.wires.append(Wire(d.name, "dropper", section, d.conductor, 0.0,
+                               stiffness=d.stiffness, dropper=spec))
+        self.el_nodes.append(np.array([[top, bottom]]))
+        self.el_wire.append(np.array([index]))
         for node, clamp, mass, end in ((top, spec.top_clamp, d.top_mass, "top"),
                                        (bottom, spec.bottom_clamp, d.bottom_mass, "bottom")):
-            m = mass if math.isfinite(mass) else lib.components[clamp].mass
+            m = mass if math.isfinite(mass) else self.lib.components[clamp].mass
             if m > 0:
-                masses.append((node, m, "dropper_clamp", f"{d.name}:{end}"))
+                self.masses.append((node, m, "dropper_clamp", f"{d.name}:{end}"))
 
-    fixed: dict[int, np.ndarray] = {}
-    springs: list[tuple[int, tuple, str, str]] = []
-    forces: list[tuple[int, np.ndarray, int]] = []
+    def fix(self, node: int, dofs) -> None:
+        self.fixed[node] = self.fixed.get(node, np.zeros(6, bool)) | np.asarray(dofs, bool)
 
-    def fix(node: int, dofs) -> None:
-        fixed[node] = fixed.get(node, np.zeros(6, bool)) | np.asarray(dofs, bool)
-
-    wire_index = {name: i for i, name in enumerate(wires)}
-    for node, p in zip(pt_node, pt_rows, strict=True):
-        w = wires[p.wire]
+    def hold(self, node: int, p: PointRow, tension: float, first: bool, wire: int) -> None:
+        """An anchor's constraint; a tension end's constraint and its wire's ``tension``
+        [N] along x, outwards (``first``: the wire's first point)."""
         if p.role == "anchor":
-            fix(node, ANCHOR_DOFS)
+            self.fix(node, ANCHOR_DOFS)
         elif p.role == "tension":
-            fix(node, TENSION_DOFS)
-            first = p is by_wire[p.wire][0]
-            forces.append((node, np.array([-w.tension if first else w.tension, 0.0, 0.0]),
-                           wire_index[p.wire]))
+            self.fix(node, TENSION_DOFS)
+            self.forces.append((node, np.array([-tension if first else tension, 0.0, 0.0]),
+                                wire))
+
+    def add_component(self, node: int, p: PointRow) -> None:
+        """The point's mass (its own, else its component's) and a support's or steady
+        arm's stiffness: rigid directions as constraints, the others as a spring."""
         name = p.component or DEFAULT_COMPONENT.get(p.role, "")
         if not name:
             if math.isfinite(p.mass) and p.mass > 0:
-                masses.append((node, p.mass, p.role, f"{p.wire}:{p.role}@x={p.x:g}"))
-            continue
-        comp = lib.components[name]
+                self.masses.append((node, p.mass, p.role, f"{p.wire}:{p.role}@x={p.x:g}"))
+            return
+        comp = self.lib.components[name]
         m = p.mass if math.isfinite(p.mass) else comp.mass
         if m > 0:
-            masses.append((node, m, comp.kind, f"{p.wire}:{name}@x={p.x:g}"))
+            self.masses.append((node, m, comp.kind, f"{p.wire}:{name}@x={p.x:g}"))
         if comp.kind in ("support", "steady_arm"):
             k = np.array(comp.stiffness, dtype=float)
             rigid = np.isinf(k)
             if rigid.any():
-                fix(node, np.concatenate([rigid, np.zeros(3, bool)]))
+                self.fix(node, np.concatenate([rigid, np.zeros(3, bool)]))
             finite = np.where(rigid, 0.0, k)
             if np.any(finite > 0):
-                springs.append((node, tuple(finite), comp.kind, f"{p.wire}:{name}@x={p.x:g}"))
+                self.springs.append((node, tuple(finite), comp.kind,
+                                     f"{p.wire}:{name}@x={p.x:g}"))
 
-    used_conductors = {w.conductor for w in model_wires}
-    used_components = {p.component or DEFAULT_COMPONENT.get(p.role, "") for p in pt_rows}
-    for w in model_wires:
-        if w.dropper:
-            used_components |= {w.dropper.top_clamp, w.dropper.bottom_clamp}
-    used_components.discard("")
-    cnode = sorted(fixed)
-    meta = dict(survey.meta)
-    meta.setdefault("element_length", survey.element_length)
-    try:
+    def model(self, survey: Survey) -> Model:
+        """The validated model of what was collected (raises ModelError)."""
+        lib, masses, springs, forces = self.lib, self.masses, self.springs, self.forces
+        used_conductors = {w.conductor for w in self.wires}
+        used_components = {p.component or DEFAULT_COMPONENT.get(p.role, "")
+                           for p in self.pt_rows}
+        for w in self.wires:
+            if w.dropper:
+                used_components |= {w.dropper.top_clamp, w.dropper.bottom_clamp}
+        used_components.discard("")
+        cnode = sorted(self.fixed)
+        meta = dict(survey.meta)
+        meta.setdefault("element_length", survey.element_length)
+        rows = self.pt_rows
         return Model(
             name=survey.name,
-            nodes=Nodes(np.arange(1, n_nodes + 1), np.vstack(xyz)),
-            elements=Elements(np.arange(1, sum(len(e) for e in el_nodes) + 1),
-                              np.vstack(el_nodes), np.concatenate(el_wire)),
-            wires=tuple(model_wires),
+            nodes=Nodes(np.arange(1, self.n_nodes + 1), np.vstack(self.xyz)),
+            elements=Elements(np.arange(1, sum(len(e) for e in self.el_nodes) + 1),
+                              np.vstack(self.el_nodes), np.concatenate(self.el_wire)),
+            wires=tuple(self.wires),
             conductors={n: lib.conductors[n] for n in sorted(used_conductors)},
-            constraints=Constraints(cnode, np.array([fixed[n] for n in cnode]).reshape(-1, 6)),
+            constraints=Constraints(cnode, np.array([self.fixed[n] for n in cnode])
+                                    .reshape(-1, 6)),
             forces=Forces([f[0] for f in forces], np.array([f[1] for f in forces]).reshape(-1, 3),
                           [f[2] for f in forces]),
             masses=PointMasses([m[0] for m in masses], [m[1] for m in masses],
@@ -447,18 +488,13 @@ def _mesh(survey: Survey, wires: dict[str, WireRow], by_wire, divisions,
             springs=Springs([s[0] for s in springs],
                             np.array([s[1] for s in springs], dtype=float).reshape(-1, 3),
                             [s[2] for s in springs], [s[3] for s in springs]),
-            points=SurveyPoints(pt_node, pt_wire, np.array(pt_xyz).reshape(-1, 3),
-                                [p.role for p in pt_rows], [p.joint for p in pt_rows],
-                                [p.component for p in pt_rows], [p.mass for p in pt_rows]),
+            points=SurveyPoints(self.pt_node, self.pt_wire, np.array(self.pt_xyz).reshape(-1, 3),
+                                [p.role for p in rows], [p.joint for p in rows],
+                                [p.component for p in rows], [p.mass for p in rows]),
             components={n: lib.components[n] for n in sorted(used_components)},
             gravity=np.array([0.0, 0.0, -survey.gravity]),
             meta=meta,
         )
-    except ModelError as exc:  # a check the survey checks missed
-        lines = _entity_lines(survey, wires, pt_node, pt_rows, np.vstack(el_nodes),
-                              np.concatenate(el_wire))
-        raise ModelError([dataclasses.replace(q, file=survey.source, line=lines(q.entity))
-                          for q in exc.problems]) from None
 
 
 _NODE = re.compile(r"node (\d+)")
