@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from numba import njit
 
 from catenary_io.errors import SolverError
+from solvers.ordering import rcm_band
 
 # reassociation and fused multiply-adds only (vectorised loops); no assumption that values
 # are finite: a failed factorisation must still show as inf or NaN in D
@@ -120,8 +121,6 @@ class ShiftedBand:
     the band too wide never pays for them)."""
 
     def __init__(self, K: sp.spmatrix, M: sp.spmatrix):
-        from solvers.modes import rcm_band
-
         self._KM = K.tocsr(), M.tocsr()
         self.n = K.shape[0]
         self.perm, _, self.width = rcm_band(abs(self._KM[0]) + abs(self._KM[1]))

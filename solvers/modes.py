@@ -35,6 +35,7 @@ from catenary_io.model import Model
 from catenary_io.results import ModesResult, StaticResult
 from solvers import threads
 from solvers.assembly import Assembly, internal_force, prepare
+from solvers.ordering import rcm_band
 
 log = logging.getLogger(__name__)
 SLICE_MODES = 40  # target number of modes per slice (80: 15 % slower on EN 50318 to 80 Hz)
@@ -63,17 +64,6 @@ def _factor(A: sp.spmatrix):
 
 
 BAND_MAX = 64  # half-bandwidth up to which the shift-invert solves use a banded LU
-
-
-def rcm_band(A: sp.spmatrix):
-    """A symmetric matrix reordered by reverse Cuthill-McKee: ``(perm, A[perm][:, perm]
-    as COO, half-bandwidth)``."""
-    from scipy.sparse.csgraph import reverse_cuthill_mckee
-
-    A = A.tocsr()
-    p = reverse_cuthill_mckee(A, symmetric_mode=True)
-    B = A[p][:, p].tocoo()
-    return p, B, int(np.max(np.abs(B.row - B.col))) if B.nnz else 0
 
 
 def _shifted_solver(A: sp.spmatrix):
