@@ -100,8 +100,9 @@ class Assembly:
         return self.length_ref + load_factor * (self.unstressed - self.length_ref)
 
 
-def _frames(d: np.ndarray) -> np.ndarray:
-    """Element frames ``(m, 3, 3)``: rows e1 (chord), e2 (lateral), e3 (up-ish)."""
+def element_frames(d: np.ndarray) -> np.ndarray:
+    """Element frames ``(m, 3, 3)`` of chords ``d`` ``(m, 3)``: rows e1 (chord), e2
+    (lateral), e3 (up-ish)."""
     e1 = d / np.linalg.norm(d, axis=1)[:, None]
     ref = np.tile([0.0, 0.0, 1.0], (len(d), 1))
     steep = np.abs(e1[:, 2]) > 0.99
@@ -142,17 +143,40 @@ def _beam_local(L, EI, GJ) -> np.ndarray:
     return k
 
 
-def _element_dofs(ends: np.ndarray) -> np.ndarray:
-    """Global DOF of each element's 12 local DOF ``(m, 12)``."""
+def element_dofs(ends: np.ndarray) -> np.ndarray:
+    """Global DOF of each element's 12 local DOF ``(m, 12)``, ``ends`` ``(m, 2)`` node
+    positions."""
     base = 6 * ends
     return np.concatenate([base[:, :1] + np.arange(6), base[:, 1:] + np.arange(6)], axis=1)
 
 
-def _scatter(dofs: np.ndarray, mats: np.ndarray, n: int) -> sp.csr_matrix:
+def scatter(dofs: np.ndarray, mats: np.ndarray, n: int) -> sp.csr_matrix:
+    """The ``n x n`` sum of element matrices ``mats`` ``(m, k, k)`` on their global DOF
+    ``dofs`` ``(m, k)``."""
     k = dofs.shape[1]
     rows = np.repeat(dofs, k, axis=1).reshape(-1)
     cols = np.tile(dofs, (1, k)).reshape(-1)
     return sp.coo_matrix((mats.reshape(-1), (rows, cols)), shape=(n, n)).tocsr()
+
+
+# the old private names, imported by solvers/dynamics.py until it uses the public ones
+_frames, _element_dofs, _scatter = element_frames, element_dofs, scatter
+
+
+def _translation_pattern(ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of two-node blocks ``(m, 6, 6)`` on the end translations."""
+    tdofs = np.concatenate([6 * ends[:, :1] + np.arange(3), 6 * ends[:, 1:] + np.arange(3)],
+                           axis=1)
+    return np.repeat(tdofs, 6, axis=1).reshape(-1), np.tile(tdofs, (1, 6)).reshape(-1)
+
+
+def _nodal(n: int, pos: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """A ``(n,)`` DOF vector with ``values`` ``(k, 3)`` added on the translations of the
+    node positions ``pos`` ``(k,)``."""
+    out = np.zeros(n)
+    for k in range(3):
+        np.add.at(out, 6 * pos + k, values[:, k])
+    return out
 
 
 def default_unstressed(model: Model, length_ref: np.ndarray) -> np.ndarray:
@@ -161,46 +185,20 @@ def default_unstressed(model: Model, length_ref: np.ndarray) -> np.ndarray:
         "axial_stiffness"))
 
 
-def prepare(model: Model, *, mass: str = "mixed", planar: bool | None = None) -> Assembly:
-    """Precompute the constant parts of a model's matrices.
+MASS_WEIGHTS = {"consistent": (2 / 6, 1 / 6), "lumped": (1 / 2, 0.0), "mixed": (5 / 12, 1 / 12)}
 
-    ``mass``: ``'mixed'`` (default), ``'consistent'`` or ``'lumped'``; ``planar``: None
-    decides from the model.
-    """
-    if mass not in ("consistent", "lumped", "mixed"):
-        raise ValueError(f"mass must be 'mixed', 'consistent' or 'lumped', not {mass!r}")
-    X = model.nodes.xyz
-    n_nodes = len(X)
-    n = 6 * n_nodes
-    ends = model.nodes.index(model.elements.nodes)
-    d = X[ends[:, 1]] - X[ends[:, 0]]
-    L = np.linalg.norm(d, axis=1)
-    roles = model.element_roles
-    dropper = roles == "dropper"
-    beam = ~dropper
-    E = model.element_property("youngs_modulus")
-    EA = model.element_property("axial_stiffness")
-    EI = model.element_property("bending_stiffness")
-    mu = model.element_property("mass_per_length")
+
+def _mass(model: Model, ends: np.ndarray, L: np.ndarray, beam: np.ndarray, I2: np.ndarray,
+          mass: str) -> sp.csr_matrix:
+    """The mass matrix ``(6n, 6n)``: the wires' (``mass`` weighting, see the module
+    docstring) plus the point masses."""
+    n = 6 * len(model.nodes.xyz)
+    # translations by linear interpolation (the cable element's mass), lumped, consistent
+    # or their average ('mixed', whose dispersion errors cancel to 4th order); rotations by
+    # the wires' own rotary inertia (tiny: it keeps M positive definite)
+    own, other = MASS_WEIGHTS[mass]
+    m_el = model.element_property("mass_per_length") * L
     area = model.element_property("area")
-    k_given = np.array([w.stiffness for w in model.wires])[model.elements.wire]
-    unstressed = (model.unstressed_length if model.unstressed_length is not None
-                  else default_unstressed(model, L))
-
-    R = _frames(d)
-    dofs = _element_dofs(ends)
-    # bending and torsion of wires: constant
-    I2 = EI[beam] / E[beam]  # second moment I [m^4]
-    GJ = E[beam] / (2 * (1 + POISSON)) * 2 * I2
-    K_bend = _scatter(dofs[beam], _rotate(_beam_local(L[beam], EI[beam], GJ), R[beam]), n)
-
-    # mass: translations by linear interpolation (the cable element's mass), lumped,
-    # consistent or their average ('mixed', whose dispersion errors cancel to 4th order);
-    # rotations by the wires' own rotary inertia (tiny: it keeps M positive definite)
-    g = model.gravity
-    weights = {"consistent": (2 / 6, 1 / 6), "lumped": (1 / 2, 0.0), "mixed": (5 / 12, 1 / 12)}
-    own, other = weights[mass]
-    m_el = mu * L
     rows, cols, vals = [], [], []
     for k in range(3):
         a_, b_ = 6 * ends[:, 0] + k, 6 * ends[:, 1] + k
@@ -223,49 +221,71 @@ def prepare(model: Model, *, mass: str = "mixed", planar: bool | None = None) ->
     pos = model.nodes.index(model.masses.node)
     for k in range(3):
         np.add.at(pm, 6 * pos + k, model.masses.mass)
-    M = (M + sp.diags(pm)).tocsr()
+    return (M + sp.diags(pm)).tocsr()
 
-    # loads: gravity from the translational mass (exact for a uniform field)
+
+def _gravity(model: Model, M: sp.csr_matrix) -> np.ndarray:
+    """Gravity loads ``(6n,)`` from the translational mass (exact for a uniform field)."""
+    n = M.shape[0]
     accel = np.zeros(n)
-    for k in range(3):
-        accel[k::6] = g[k]
     trans = np.zeros(n, bool)
     for k in range(3):
+        accel[k::6] = model.gravity[k]
         trans[k::6] = True
-    F_gravity = np.where(trans, M @ np.where(trans, accel, 0.0), 0.0)
-    F_tension = np.zeros(n)
-    fpos = model.nodes.index(model.forces.node)
-    for k in range(3):
-        np.add.at(F_tension, 6 * fpos + k, model.forces.vector[:, k])
+    return np.where(trans, M @ np.where(trans, accel, 0.0), 0.0)
 
-    # springs
-    spos = model.nodes.index(model.springs.node)
-    kdiag = np.zeros(n)
-    offset = np.zeros(n)
-    for k in range(3):
-        np.add.at(kdiag, 6 * spos + k, model.springs.stiffness[:, k])
-        np.add.at(offset, 6 * spos + k, model.springs.offset[:, k])
-    K_spring = sp.diags(kdiag).tocsr()
 
-    # boundary conditions
+def _fixed(model: Model, planar: bool) -> np.ndarray:
+    """The constrained DOF ``(6n,)`` bool; in planar mode also the out-of-plane ones."""
+    n = 6 * len(model.nodes.xyz)
     fixed = np.zeros(n, bool)
     cpos = model.nodes.index(model.constraints.node)
     for k in range(6):
         fixed[6 * cpos[model.constraints.dofs[:, k]] + k] = True
-    is_planar = model.is_planar if planar is None else planar
-    if is_planar:
+    if planar:
         for k in OUT_OF_PLANE:
             fixed[k::6] = True
-    # translational blocks of the axial part: pattern (m, 6) -> rows/cols of (m, 6, 6)
-    tdofs = np.concatenate([6 * ends[:, :1] + np.arange(3), 6 * ends[:, 1:] + np.arange(3)],
-                           axis=1)
-    rows = np.repeat(tdofs, 6, axis=1).reshape(-1)
-    cols = np.tile(tdofs, (1, 6)).reshape(-1)
+    return fixed
+
+
+def prepare(model: Model, *, mass: str = "mixed", planar: bool | None = None) -> Assembly:
+    """Precompute the constant parts of a model's matrices.
+
+    ``mass``: ``'mixed'`` (default), ``'consistent'`` or ``'lumped'``; ``planar``: None
+    decides from the model.
+    """
+    if mass not in MASS_WEIGHTS:
+        raise ValueError(f"mass must be 'mixed', 'consistent' or 'lumped', not {mass!r}")
+    X = model.nodes.xyz
+    n = 6 * len(X)
+    ends = model.nodes.index(model.elements.nodes)
+    d = X[ends[:, 1]] - X[ends[:, 0]]
+    L = np.linalg.norm(d, axis=1)
+    dropper = model.element_roles == "dropper"
+    beam = ~dropper
+    E = model.element_property("youngs_modulus")
+    EI = model.element_property("bending_stiffness")
+    unstressed = (model.unstressed_length if model.unstressed_length is not None
+                  else default_unstressed(model, L))
+    # bending and torsion of wires: constant
+    I2 = EI[beam] / E[beam]  # second moment I [m^4]
+    GJ = E[beam] / (2 * (1 + POISSON)) * 2 * I2
+    K_bend = scatter(element_dofs(ends)[beam],
+                     _rotate(_beam_local(L[beam], EI[beam], GJ), element_frames(d)[beam]), n)
+    M = _mass(model, ends, L, beam, I2, mass)
+    spos = model.nodes.index(model.springs.node)
+    kdiag = _nodal(n, spos, model.springs.stiffness)
+    offset = _nodal(n, spos, model.springs.offset)
+    is_planar = model.is_planar if planar is None else planar
+    rows, cols = _translation_pattern(ends)
     return Assembly(
-        model=model, dof=DofMap(n_nodes, fixed, bool(is_planar)), ends=ends, X=X,
-        length_ref=L, unstressed=unstressed, axial_rigidity=EA, dropper_stiffness=k_given,
-        tension_only=dropper, K_bend=K_bend, K_spring=K_spring,
-        spring_force0=kdiag * offset, M=M, F_gravity=F_gravity, F_tension=F_tension,
+        model=model, dof=DofMap(len(X), _fixed(model, is_planar), bool(is_planar)),
+        ends=ends, X=X, length_ref=L, unstressed=unstressed,
+        axial_rigidity=model.element_property("axial_stiffness"),
+        dropper_stiffness=np.array([w.stiffness for w in model.wires])[model.elements.wire],
+        tension_only=dropper, K_bend=K_bend, K_spring=sp.diags(kdiag).tocsr(),
+        spring_force0=kdiag * offset, M=M, F_gravity=_gravity(model, M),
+        F_tension=_nodal(n, model.nodes.index(model.forces.node), model.forces.vector),
         _rows=rows, _cols=cols)
 
 
@@ -310,11 +330,7 @@ def _two_node_matrix(asm: Assembly, kt: np.ndarray, elements: np.ndarray | None 
     if elements is None:
         rows, cols = asm._rows, asm._cols
     else:
-        ends = asm.ends[elements]
-        tdofs = np.concatenate([6 * ends[:, :1] + np.arange(3), 6 * ends[:, 1:] + np.arange(3)],
-                               axis=1)
-        rows = np.repeat(tdofs, 6, axis=1).reshape(-1)
-        cols = np.tile(tdofs, (1, 6)).reshape(-1)
+        rows, cols = _translation_pattern(asm.ends[elements])
     return sp.coo_matrix((block.reshape(-1), (rows, cols)), shape=(asm.n, asm.n)).tocsr()
 
 
@@ -336,10 +352,7 @@ def geometric_stiffness(asm: Assembly, u: np.ndarray, elements: np.ndarray,
 def with_state(asm: Assembly, unstressed: np.ndarray, spring_offsets: np.ndarray) -> Assembly:
     """The same assembly with other unstressed lengths and spring offsets ``(k, 3)``: the
     only things form-finding changes, so nothing else is rebuilt."""
-    offset = np.zeros(asm.n)
-    pos = asm.model.nodes.index(asm.model.springs.node)
-    for k in range(3):
-        np.add.at(offset, 6 * pos + k, spring_offsets[:, k])
+    offset = _nodal(asm.n, asm.model.nodes.index(asm.model.springs.node), spring_offsets)
     return replace(asm, unstressed=np.asarray(unstressed, float),
                    spring_force0=asm.K_spring.diagonal() * offset)
 
