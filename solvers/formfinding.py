@@ -26,7 +26,7 @@ import scipy.sparse.linalg as sla
 from catenary_io.errors import ConvergenceError, InputError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
-from solvers.assembly import element_tension, internal_force, prepare, with_state
+from solvers.assembly import Assembly, element_tension, internal_force, prepare, with_state
 from solvers.statics import NonlinearSettings, solve_static
 
 log = logging.getLogger(__name__)
@@ -137,30 +137,7 @@ def form_find(model: Model, *, tol: float = 1e-5, max_iter: int = 20,
                 f"form-finding did not reach {tol * 1e3:g} mm in {max_iter} iterations; max "
                 f"deviation per iteration (mm): {', '.join(f'{d * 1e3:.3f}' for d in history)}",
                 history=history, partial=r)
-        # sensitivities dR/dp of the internal force, one column per unknown
-        N, _, K = internal_force(a, u, L0)
-        x = a.X + u.reshape(-1, 6)[:, :3]
-        ends = a.ends[droppers]
-        d = x[ends[:, 1]] - x[ends[:, 0]]
-        l = np.linalg.norm(d, axis=1)
-        e = d / l[:, None]
-        k_given = a.dropper_stiffness[droppers]
-        dN = np.where(np.isnan(k_given), -a.axial_rigidity[droppers] * l / L0[droppers] ** 2,
-                      -k_given)
-        dN = np.where(N[droppers] > 0, dN, 0.0)
-        n_p = len(droppers) + len(springs)
-        B = np.zeros((len(free), n_p))
-        cols = np.arange(len(droppers))
-        for k in range(3):
-            ia, ib = where_free[6 * ends[:, 0] + k], where_free[6 * ends[:, 1] + k]
-            ok_a, ok_b = ia >= 0, ib >= 0
-            B[ia[ok_a], cols[ok_a]] += -dN[ok_a] * e[ok_a, k]
-            B[ib[ok_b], cols[ok_b]] += dN[ok_b] * e[ok_b, k]
-        spos = model.nodes.index(model.springs.node[springs])
-        sdof = where_free[6 * spos + 2]
-        B[sdof, len(droppers) + np.arange(len(springs))] = -model.springs.stiffness[springs, 2]
-        lu = sla.splu(K[free][:, free].tocsc())
-        J = -lu.solve(B)[tfree]  # d(target z)/dp
+        J = _sensitivities(model, a, u, L0, droppers, springs, where_free, tfree)
         dp = np.linalg.lstsq(J, err, rcond=None)[0]
         L0 = L0.copy()
         L0[droppers] += dp[: len(droppers)]
@@ -175,6 +152,38 @@ def form_find(model: Model, *, tol: float = 1e-5, max_iter: int = 20,
                       springs=dataclasses.replace(model.springs, offset=offsets))
     report = _report(m, a, r, droppers, sel, history, initial)
     return FormFindingResult(m, r, report)
+
+
+def _sensitivities(model: Model, a: Assembly, u: np.ndarray, L0: np.ndarray,
+                   droppers: np.ndarray, springs: np.ndarray, where_free: np.ndarray,
+                   tfree: np.ndarray) -> np.ndarray:
+    """``d(target z) / dp`` ``(n_targets, n_p)`` at the equilibrium ``u`` of the assembly
+    ``a``: ``-K_T^-1 dR/dp`` at the targets' free rows ``tfree``, one column per unknown
+    (the droppers' unstressed lengths ``L0[droppers]``, then the elastic supports'
+    vertical offsets); ``where_free``: each DOF's free row (-1: constrained)."""
+    N, _, K = internal_force(a, u, L0)
+    x = a.X + u.reshape(-1, 6)[:, :3]
+    ends = a.ends[droppers]
+    d = x[ends[:, 1]] - x[ends[:, 0]]
+    l = np.linalg.norm(d, axis=1)
+    e = d / l[:, None]
+    k_given = a.dropper_stiffness[droppers]
+    dN = np.where(np.isnan(k_given), -a.axial_rigidity[droppers] * l / L0[droppers] ** 2,
+                  -k_given)
+    dN = np.where(N[droppers] > 0, dN, 0.0)
+    free = a.dof.free
+    B = np.zeros((len(free), len(droppers) + len(springs)))
+    cols = np.arange(len(droppers))
+    for k in range(3):
+        ia, ib = where_free[6 * ends[:, 0] + k], where_free[6 * ends[:, 1] + k]
+        ok_a, ok_b = ia >= 0, ib >= 0
+        B[ia[ok_a], cols[ok_a]] += -dN[ok_a] * e[ok_a, k]
+        B[ib[ok_b], cols[ok_b]] += dN[ok_b] * e[ok_b, k]
+    spos = model.nodes.index(model.springs.node[springs])
+    sdof = where_free[6 * spos + 2]
+    B[sdof, len(droppers) + np.arange(len(springs))] = -model.springs.stiffness[springs, 2]
+    lu = sla.splu(K[free][:, free].tocsc())
+    return -lu.solve(B)[tfree]
 
 
 def _report(model, asm, static, droppers, sel, history, initial) -> FormFindingReport:
