@@ -211,9 +211,32 @@ def bench(p: Pantograph, frequency, settings: BenchSettings | None = None) -> Be
     if s.start not in ("fade", "switch"):
         raise InputError(f"excitation start {s.start!r} is not 'fade' or 'switch'")
     M, C, K = matrices(p)
-    n = p.n
     dt = s.dt
     t = np.arange(0.0, s.window[1] + dt / 2, dt)
+    zb, vb = _bar_motion(s, f, t, amp)
+    # bar acceleration for the actuator force (numerical, second order)
+    ab = np.gradient(vb, dt, axis=1)
+    up = np.zeros(p.n)
+    up[p.static_force_mass] = p.static_force
+    uplift = _smooth(t, *s.ramp)[:, None] * up[None, :]  # (n_t, n)
+    beta, gamma = 0.25, 0.5
+    a0, a1_ = 1 / (beta * dt**2), gamma / (beta * dt)
+    if s.contact.kind == "rigid":
+        force, head = _bench_rigid(M, C, K, uplift, zb, vb, ab, a0, a1_, dt, beta, gamma)
+    else:
+        force, head = _bench_compliant(M, C, K, s.contact, uplift, zb, vb, a0, a1_, dt, beta,
+                                       gamma)
+    transfer = _estimate(t, f, force, zb, s.window)
+    actuator = force + s.bar_mass * ab
+    return BenchRun(t, f, zb, force, head, actuator,
+                    TransferFunction(f, transfer, f"{p.name}: bench, {s.contact.kind} contact, "
+                                     f"excitation type {s.excitation}"))
+
+
+def _bar_motion(s: BenchSettings, f: np.ndarray, t: np.ndarray,
+                amp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The bar's height and velocity ``(n_f, n_t)``: sines of amplitude ``amp`` [m] at the
+    frequencies ``f`` [Hz], faded in or switched on (``s.start``)."""
     w = 2 * np.pi * f[:, None]
     if s.start == "fade":
         env = _smooth(t, *s.excitation_start)[None, :]
@@ -224,62 +247,56 @@ def bench(p: Pantograph, frequency, settings: BenchSettings | None = None) -> Be
     phase = w * (t[None, :] - s.excitation_start[0])
     zb = amp[:, None] * env * np.sin(phase)
     vb = amp[:, None] * (denv * np.sin(phase) + env * w * np.cos(phase))
-    # bar acceleration for the actuator force (numerical, second order)
-    ab = np.gradient(vb, dt, axis=1)
-    up = np.zeros(n)
-    up[p.static_force_mass] = p.static_force
-    uplift = _smooth(t, *s.ramp)[:, None] * up[None, :]  # (n_t, n)
-    nf, nt = len(f), len(t)
+    return zb, vb
+
+
+def _bench_compliant(M, C, K, contact: Contact, uplift, zb, vb, a0, a1_, dt, beta, gamma):
+    """Bench with a contact spring and damper between bar and head (mass 1): Newmark on
+    every mass, the unilateral contact's on/off state iterated within each step (at most
+    three passes). Returns the contact force and the head height ``(n_f, n_t)``."""
+    n = M.shape[0]
+    nf, nt = zb.shape
     force = np.zeros((nf, nt))
     head = np.zeros((nf, nt))
-    beta, gamma = 0.25, 0.5
-    a0, a1_ = 1 / (beta * dt**2), gamma / (beta * dt)
-    if s.contact.kind == "rigid":
-        force, head = _bench_rigid(M, C, K, uplift, zb, vb, ab, a0, a1_, dt, beta, gamma)
-    else:
-        kc, cc = s.contact.stiffness, s.contact.damping
-        E = np.zeros((n, n))
-        E[0, 0] = 1.0
-        Ks = {True: K + kc * E, False: K}
-        Cs = {True: C + cc * E, False: C}
-        inv = {on: np.linalg.inv(Ks[on] + a1_ * Cs[on] + a0 * M) for on in (True, False)}
-        u = np.zeros((nf, n))
-        v = np.zeros((nf, n))
-        acc = np.zeros((nf, n))
-        active = np.ones(nf, dtype=bool)
-        for i in range(1, nt):
-            fi = np.broadcast_to(uplift[i], (nf, n)).copy()
-            for _ in range(3):
-                unew = np.empty_like(u)
-                for on in (True, False):
-                    sel = active if on else ~active
-                    if not sel.any():
-                        continue
-                    rhs = fi[sel].copy()
-                    if on:
-                        rhs[:, 0] += kc * zb[sel, i] + cc * vb[sel, i]
-                    rhs += (M @ (a0 * u[sel] + v[sel] / (beta * dt)
-                                 + (1 / (2 * beta) - 1) * acc[sel]).T).T
-                    rhs += (Cs[on] @ (a1_ * u[sel] + (gamma / beta - 1) * v[sel]
-                                      + dt * (gamma / (2 * beta) - 1) * acc[sel]).T).T
-                    unew[sel] = rhs @ inv[on].T
-                anew = a0 * (unew - u) - v / (beta * dt) - (1 / (2 * beta) - 1) * acc
-                vnew = v + dt * ((1 - gamma) * acc + gamma * anew)
-                fc = kc * (unew[:, 0] - zb[:, i]) + cc * (vnew[:, 0] - vb[:, i])
-                if s.contact.kind == "bilateral":
-                    break
-                want = fc > 0
-                if np.array_equal(want, active):
-                    break
-                active = want
-            u, v, acc = unew, vnew, anew
-            force[:, i] = np.where(active | (s.contact.kind == "bilateral"), fc, 0.0)
-            head[:, i] = u[:, 0]
-    transfer = _estimate(t, f, force, zb, s.window)
-    actuator = force + s.bar_mass * ab
-    return BenchRun(t, f, zb, force, head, actuator,
-                    TransferFunction(f, transfer, f"{p.name}: bench, {s.contact.kind} contact, "
-                                     f"excitation type {s.excitation}"))
+    kc, cc = contact.stiffness, contact.damping
+    E = np.zeros((n, n))
+    E[0, 0] = 1.0
+    Ks = {True: K + kc * E, False: K}
+    Cs = {True: C + cc * E, False: C}
+    inv = {on: np.linalg.inv(Ks[on] + a1_ * Cs[on] + a0 * M) for on in (True, False)}
+    u = np.zeros((nf, n))
+    v = np.zeros((nf, n))
+    acc = np.zeros((nf, n))
+    active = np.ones(nf, dtype=bool)
+    for i in range(1, nt):
+        fi = np.broadcast_to(uplift[i], (nf, n)).copy()
+        for _ in range(3):
+            unew = np.empty_like(u)
+            for on in (True, False):
+                sel = active if on else ~active
+                if not sel.any():
+                    continue
+                rhs = fi[sel].copy()
+                if on:
+                    rhs[:, 0] += kc * zb[sel, i] + cc * vb[sel, i]
+                rhs += (M @ (a0 * u[sel] + v[sel] / (beta * dt)
+                             + (1 / (2 * beta) - 1) * acc[sel]).T).T
+                rhs += (Cs[on] @ (a1_ * u[sel] + (gamma / beta - 1) * v[sel]
+                                  + dt * (gamma / (2 * beta) - 1) * acc[sel]).T).T
+                unew[sel] = rhs @ inv[on].T
+            anew = a0 * (unew - u) - v / (beta * dt) - (1 / (2 * beta) - 1) * acc
+            vnew = v + dt * ((1 - gamma) * acc + gamma * anew)
+            fc = kc * (unew[:, 0] - zb[:, i]) + cc * (vnew[:, 0] - vb[:, i])
+            if contact.kind == "bilateral":
+                break
+            want = fc > 0
+            if np.array_equal(want, active):
+                break
+            active = want
+        u, v, acc = unew, vnew, anew
+        force[:, i] = np.where(active | (contact.kind == "bilateral"), fc, 0.0)
+        head[:, i] = u[:, 0]
+    return force, head
 
 
 def _bench_rigid(M, C, K, uplift, zb, vb, ab, a0, a1_, dt, beta, gamma):
