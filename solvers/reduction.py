@@ -20,8 +20,10 @@ applies.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -241,11 +243,11 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
         if regulated and len(tension_scales):
             samples = regulated_samples(model, regulated_scales(tension_scales), free, mass)
     drops = (asm, dropper_rows(asm, free), dropper_state(asm, u)) if samples else None
+    options = ReductionOptions(attachment=attachment, tension_scales=tension_scales,
+                               scale_band=scale_band, samples=samples, droppers=drops)
     return reduce_matrices(Kf, Mf, free, interface, f_max, node_ids=model.nodes.ids.copy(),
                            xyz=xyz, node_mass=node_mass, groups=groups, tensions=tensions,
-                           K_G_parts=KG, attachment=attachment, t0=t0,
-                           tension_scales=tension_scales, scale_band=scale_band,
-                           samples=samples, droppers=drops)
+                           K_G_parts=KG, t0=t0, options=options)
 
 
 def tension_groups(model: Model, asm: Assembly, u: np.ndarray, N: np.ndarray,
@@ -272,27 +274,88 @@ def tension_groups(model: Model, asm: Assembly, u: np.ndarray, N: np.ndarray,
     return groups, tensions, KG
 
 
+@dataclass(frozen=True)
+class ReductionOptions:
+    """What joins a Craig-Bampton basis beside the interface's constraint modes and the
+    fixed-interface modes (:func:`reduce_matrices`; its callers may also give these fields
+    as keywords).
+
+    ``attachment``: global DOF with a residual attachment vector each (see
+    :func:`craig_bampton`). ``interface_residual``: interface DOF (global numbering, among
+    the interface) whose inertia on the interior gets a residual vector each.
+    ``tension_scales``, ``scale_band`` [Hz]: the fixed-interface modes of the line at those
+    tension scales below ``scale_band`` join the basis (see :func:`craig_bampton`). ``samples``:
+    ``[(scale, K, M, dropper state)]`` of the line regulated at other tensions
+    (:func:`solvers.regulated.regulated_samples`); ``droppers``: the assembly,
+    :func:`~solvers.regulated.dropper_rows` and :func:`~solvers.regulated.dropper_state`
+    at the reduction tension, which a body with samples needs."""
+
+    attachment: np.ndarray | None = None
+    interface_residual: np.ndarray | None = None
+    tension_scales: Sequence[float] = ()
+    scale_band: float | None = None
+    samples: Sequence = ()
+    droppers: tuple | None = None
+
+
+@dataclass(frozen=True)
+class _Partition:
+    """Free rows split into the interface ``b`` and the ``interior`` (free-row indices),
+    with the interior blocks, the factorised ``K_ii`` and the constraint modes ``psi``."""
+
+    where: np.ndarray  # free row of each global DOF up to the largest free one (-1: none)
+    b: np.ndarray
+    interior: np.ndarray
+    Kii: sp.csc_matrix
+    Mii: sp.csc_matrix
+    lu: object  # scipy SuperLU of Kii
+    psi: np.ndarray  # (n_interior, n_b) = -K_ii^-1 K_ib
+
+
 def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_ids,
                     xyz=None, node_mass=None, groups=(), tensions=(), K_G_parts=(),
-                    attachment=None, interface_residual=None, t0: float | None = None,
-                    tension_scales=(),
-                    scale_band: float | None = None, samples=(),
-                    droppers=None) -> ReducedBody:
+                    t0: float | None = None, options: ReductionOptions | None = None,
+                    **extras) -> ReducedBody:
     """Craig-Bampton of free-DOF matrices ``Kf``, ``Mf`` (sparse; row k is the global DOF
     ``free[k]`` = 6 * node position + component). ``K_G_parts``: geometric stiffness per
     unit tension of ``groups`` on the same rows (none for matrices from elsewhere).
-    ``tension_scales``, ``scale_band``: see :func:`craig_bampton` (needs ``K_G_parts``).
-    ``samples``: ``[(scale, K, M, dropper state)]`` of the line regulated at other
-    tensions (same rows; :func:`solvers.regulated.regulated_samples`); their modes replace
-    the rescaled ones, and their reduced matrices are kept, the droppers apart
-    (``droppers``: the assembly, :func:`~solvers.regulated.dropper_rows` and the
-    :func:`~solvers.regulated.dropper_state` at ``T``). ``interface_residual``: interface
-    DOF (global numbering, among ``interface``) whose inertia on the interior gets a
-    residual vector each, ``K_ii^-1 (M_ii Psi + M_ib)`` less its part in the kept modes:
-    the first correction of their constraint modes with frequency (a chain's cuts: see
-    :mod:`solvers.chain`)."""
+    ``options`` (:class:`ReductionOptions`, or its fields as keywords in ``extras``):
+    attachment and interface-residual vectors, tension scales (need ``K_G_parts``) and the
+    regulated samples, whose modes replace the rescaled ones and whose reduced matrices are
+    kept, the droppers apart. The interface-residual vectors are ``K_ii^-1 (M_ii Psi +
+    M_ib)`` less their part in the kept modes: the first correction of their constraint
+    modes with frequency (a chain's cuts: see :mod:`solvers.chain`)."""
     t0 = time.perf_counter() if t0 is None else t0
+    opt = dataclasses.replace(options or ReductionOptions(), **extras)
     Kf, Mf = Kf.tocsc(), Mf.tocsc()
+    part = _partition(Kf, Mf, free, interface)
+    lam, parts = _ranked(_interior_modes(part, f_max, opt, tensions, K_G_parts), part.Mii)
+    n_modes = len(lam)
+    loads, n_inertia = _residual_loads(part, Mf, free, opt)
+    R = _residual_vectors(part, parts, loads)
+    lam = np.concatenate([lam, np.full(R.shape[1], np.nan)])
+    T = _basis(len(free), part, parts, n_modes, R)
+    del parts
+    M_r = _project(T, Mf)
+    K_r = _project(T, Kf)
+    K_G = np.array([_project(T, k) for k in K_G_parts]) if len(K_G_parts) else \
+        np.zeros((0,) + K_r.shape)
+    tens = np.array(tensions, float)
+    K_E = K_r - np.tensordot(tens, K_G, axes=1) if len(tens) else K_r
+    sampled = _sampled(T, K_r, M_r, opt) if opt.samples else {}
+    n_b = len(part.b)
+    checks = _checks(M_r, n_b, lam, n_inertia, len(free), t0)
+    log.info("Craig-Bampton: %d interface DOF + %d modes (of %d DOF) in %.2f s", n_b,
+             T.shape[1] - n_b, len(free), checks["seconds"])
+    return ReducedBody(np.asarray(node_ids), free, free[part.b], T, M_r, K_r, K_E, K_G, tens,
+                       tuple(groups), np.sqrt(np.maximum(lam[~np.isnan(lam)], 0)) / (2 * np.pi),
+                       checks, xyz, node_mass, **sampled)
+
+
+def _partition(Kf: sp.csc_matrix, Mf: sp.csc_matrix, free: np.ndarray,
+               interface) -> _Partition:
+    """The interface rows (the free ones among ``interface``, global numbering) and the
+    interior, ``K_ii`` factorised and the constraint modes."""
     where = np.full(int(free.max()) + 1 if len(free) else 0, -1)
     where[free] = np.arange(len(free))
     want = np.asarray(interface)
@@ -304,21 +367,27 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
         raise InputError("every interface DOF is constrained (or removed in planar mode)")
     interior = np.setdiff1d(np.arange(len(free)), b)
     Kii = Kf[interior][:, interior].tocsc()
-    Mii = Mf[interior][:, interior].tocsc()
-    Kib = Kf[interior][:, b].toarray()
     lu = sla.splu(Kii)
-    psi = -lu.solve(Kib)
-    # fixed-interface modes part by part (tension sections): each part's shapes are zero
-    # elsewhere, so they are kept per part and written once into the basis (a long line's
-    # basis is gigabytes: no full-size copies)
+    return _Partition(where, b, interior, Kii, Mf[interior][:, interior].tocsc(), lu,
+                      -lu.solve(Kf[interior][:, b].toarray()))
+
+
+def _interior_modes(part: _Partition, f_max: float, opt: ReductionOptions, tensions,
+                    K_G_parts) -> list:
+    """The fixed-interface modes below ``f_max`` [Hz] part by part (tension sections:
+    ``[(dofs, eigenvalues, shapes)]``), enriched with those of the regulated samples or
+    of the rescaled line (``opt``)."""
+    Kii, Mii, interior = part.Kii, part.Mii, part.interior
+    # each part's shapes are zero elsewhere, so they are kept per part and written once into
+    # the basis (a long line's basis is gigabytes: no full-size copies)
     parts = eigen_by_parts(Kii, Mii, -1.0, (2 * np.pi * f_max) ** 2)
-    scales = [float(x) for x in tension_scales if float(x) != 1.0]
-    band = (2 * np.pi * (scale_band or f_max)) ** 2
-    if samples:
-        parts = _enrich(parts, Kii, Mii, [
+    scales = [float(x) for x in opt.tension_scales if float(x) != 1.0]
+    band = (2 * np.pi * (opt.scale_band or f_max)) ** 2
+    if opt.samples:
+        return _enrich(parts, Kii, Mii, [
             eigen_by_parts(Ks[interior][:, interior].tocsc(), Ms[interior][:, interior].tocsc(),
-                           -1.0, band) for _, Ks, Ms, _ in samples])
-    elif scales:
+                           -1.0, band) for _, Ks, Ms, _ in opt.samples])
+    if scales:
         if not len(K_G_parts):
             raise InputError("tension scales need the geometric stiffness per tension group "
                              "(from Nastran matrices: give the SOL 106 OP2 with --preload)")
@@ -326,10 +395,15 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
             raise InputError(f"tension scales must be positive, not {min(scales):g}")
         KG_ii = sum(t * k for t, k in zip(tensions, K_G_parts, strict=True))
         KG_ii = KG_ii[interior][:, interior].tocsc()
-        parts = _enrich(parts, Kii, Mii, [eigen_by_parts((Kii + (x - 1) * KG_ii).tocsc(), Mii,
-                                                         -1.0, band) for x in scales])
+        return _enrich(parts, Kii, Mii, [eigen_by_parts((Kii + (x - 1) * KG_ii).tocsc(), Mii,
+                                                        -1.0, band) for x in scales])
+    return parts
+
+
+def _ranked(parts: list, Mii: sp.csc_matrix) -> tuple[np.ndarray, list]:
+    """The modes' eigenvalues in ascending order and the parts as ``[(dofs, basis column
+    of each mode (its rank in frequency over all parts), mass-normalised shapes)]``."""
     lam = np.concatenate([vals for _, vals, _ in parts]) if parts else np.zeros(0)
-    # each mode's basis column: its rank in frequency over all parts
     rank = np.empty(len(lam), dtype=int)
     rank[np.argsort(lam, kind="stable")] = np.arange(len(lam))
     lam = np.sort(lam, kind="stable")
@@ -337,10 +411,18 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     parts = [(dofs, rank[a:b], vecs / np.sqrt(np.einsum("ik,ik->k", vecs,
                                                          Mii[dofs][:, dofs] @ vecs)))
              for (dofs, _, vecs), a, b in zip(parts, ends[:-1], ends[1:], strict=True)]
-    n_modes = len(lam)
-    loads = []  # interior load vectors whose residual static responses join the basis
-    if attachment is not None and len(attachment):
-        att = np.asarray(attachment)
+    return lam, parts
+
+
+def _residual_loads(part: _Partition, Mf: sp.csc_matrix, free: np.ndarray,
+                    opt: ReductionOptions) -> tuple[list, int]:
+    """Interior load vectors whose residual static responses join the basis (unit loads
+    at the attachment DOF, then the interface's inertia loads) and the number of the
+    latter."""
+    where, b, interior = part.where, part.b, part.interior
+    loads = []
+    if opt.attachment is not None and len(opt.attachment):
+        att = np.asarray(opt.attachment)
         a = where[att[att < len(where)]]
         pos_in = np.full(len(free), -1)
         pos_in[interior] = np.arange(len(interior))
@@ -351,83 +433,90 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
             E[a, np.arange(len(a))] = 1.0
             loads.append(E)
     n_inertia = 0
-    if interface_residual is not None and len(interface_residual):
+    if opt.interface_residual is not None and len(opt.interface_residual):
         # the interface's inertia loads on the interior, M_ii Psi + M_ib, for the chosen
         # interface DOF: their static responses are the first correction of the constraint
         # modes with frequency (Psi(w) = Psi + w^2 K_ii^-1 (M_ii Psi + M_ib) + ...)
-        cols = np.where(np.isin(free[b], np.asarray(interface_residual)))[0]
+        cols = np.where(np.isin(free[b], np.asarray(opt.interface_residual)))[0]
         if len(cols):
-            loads.append(Mii @ psi[:, cols] + Mf[interior][:, b[cols]].toarray())
+            loads.append(part.Mii @ part.psi[:, cols] + Mf[interior][:, b[cols]].toarray())
             n_inertia = len(cols)
-    R = np.zeros((len(interior), 0))
-    if loads:
-        R = lu.solve(np.hstack(loads))
-        MR = Mii @ R
-        for dofs, _, vecs in parts:  # remove what the kept modes already carry
-            R[dofs] -= vecs @ (vecs.T @ MR[dofs])
-        # mass-orthonormal set (drop dependent vectors), orthogonal to the modes
-        G = R.T @ (Mii @ R)
-        w, V = np.linalg.eigh(0.5 * (G + G.T))
-        keep = w > 1e-10 * w.max()
-        R = R @ (V[:, keep] / np.sqrt(w[keep]))
-        lam = np.concatenate([lam, np.full(R.shape[1], np.nan)])
-    n_b, n_q = len(b), n_modes + R.shape[1]
-    T = np.zeros((len(free), n_b + n_q))
+    return loads, n_inertia
+
+
+def _residual_vectors(part: _Partition, parts: list, loads: list) -> np.ndarray:
+    """The static responses ``K_ii^-1 loads`` less what the kept modes carry, a
+    mass-orthonormal set (dependent vectors dropped) ``(n_interior, k)``."""
+    if not loads:
+        return np.zeros((len(part.interior), 0))
+    R = part.lu.solve(np.hstack(loads))
+    MR = part.Mii @ R
+    for dofs, _, vecs in parts:  # remove what the kept modes already carry
+        R[dofs] -= vecs @ (vecs.T @ MR[dofs])
+    G = R.T @ (part.Mii @ R)
+    w, V = np.linalg.eigh(0.5 * (G + G.T))
+    keep = w > 1e-10 * w.max()
+    return R @ (V[:, keep] / np.sqrt(w[keep]))
+
+
+def _basis(n_free: int, part: _Partition, parts: list, n_modes: int,
+           R: np.ndarray) -> np.ndarray:
+    """``T`` ``(n_free, r)``: the interface coordinates (unit rows and the constraint
+    modes), the modes in frequency order, then the residual vectors."""
+    b, interior = part.b, part.interior
+    n_b = len(b)
+    T = np.zeros((n_free, n_b + n_modes + R.shape[1]))
     T[b, np.arange(n_b)] = 1.0
-    T[np.ix_(interior, np.arange(n_b))] = psi
+    T[np.ix_(interior, np.arange(n_b))] = part.psi
     for dofs, cols, vecs in parts:
         T[np.ix_(interior[dofs], n_b + cols)] = vecs
-    del parts
     T[np.ix_(interior, n_b + n_modes + np.arange(R.shape[1]))] = R
+    return T
 
-    def project(A):
-        """``T^T A T`` of a symmetric ``A``, a block of columns at a time (no full-size
-        product in memory): only the blocks on and above the diagonal are multiplied
-        (half the work of the dense product), the rest mirrored."""
-        n = T.shape[1]
-        out = np.empty((n, n))
-        for c in range(0, n, PROJECT_COLUMNS):
-            e = min(c + PROJECT_COLUMNS, n)
-            out[:e, c:e] = T[:, :e].T @ (A @ T[:, c:e])
-        for c in range(0, n, PROJECT_COLUMNS):
-            e = min(c + PROJECT_COLUMNS, n)
-            out[e:, c:e] = out[c:e, e:].T
-        return out
 
-    M_r = project(Mf)
-    K_r = project(Kf)
-    K_G = np.array([project(k) for k in K_G_parts]) if len(K_G_parts) else \
-        np.zeros((0,) + K_r.shape)
-    tens = np.array(tensions, float)
-    K_E = K_r - np.tensordot(tens, K_G, axes=1) if len(tens) else K_r
-    sampled = {}
-    if samples:
-        asm, rows, state = droppers
-        # the reduction tension itself (its matrices are projected already: None)
-        at = sorted([(1.0, None, None, state)] + list(samples), key=lambda x: x[0])
-        drops = Droppers.build(T, rows, asm, [st for *_, st in at])
-        sampled = dict(sample_scales=np.array([x for x, *_ in at]),
-                       K_samples=np.array([(K_r if A is None else project(A))
-                                           - drops.at_sample(i)
-                                           for i, (_, A, _, _) in enumerate(at)]),
-                       M_samples=np.array([M_r if B is None else project(B)
-                                           for _, _, B, _ in at]), droppers=drops)
+def _project(T: np.ndarray, A) -> np.ndarray:
+    """``T^T A T`` of a symmetric ``A``, a block of columns at a time (no full-size product
+    in memory): only the blocks on and above the diagonal are multiplied (half the work of
+    the dense product), the rest mirrored."""
+    n = T.shape[1]
+    out = np.empty((n, n))
+    for c in range(0, n, PROJECT_COLUMNS):
+        e = min(c + PROJECT_COLUMNS, n)
+        out[:e, c:e] = T[:, :e].T @ (A @ T[:, c:e])
+    for c in range(0, n, PROJECT_COLUMNS):
+        e = min(c + PROJECT_COLUMNS, n)
+        out[e:, c:e] = out[c:e, e:].T
+    return out
+
+
+def _sampled(T: np.ndarray, K_r: np.ndarray, M_r: np.ndarray, opt: ReductionOptions) -> dict:
+    """The regulated samples' fields of a :class:`ReducedBody`: their reduced K (less the
+    droppers' tangent) and M on the basis ``T``, the reduction tension among them."""
+    asm, rows, state = opt.droppers
+    # the reduction tension itself (its matrices are projected already: None)
+    at = sorted([(1.0, None, None, state)] + list(opt.samples), key=lambda x: x[0])
+    drops = Droppers.build(T, rows, asm, [st for *_, st in at])
+    return dict(sample_scales=np.array([x for x, *_ in at]),
+                K_samples=np.array([(K_r if A is None else _project(T, A))
+                                    - drops.at_sample(i) for i, (_, A, _, _) in enumerate(at)]),
+                M_samples=np.array([M_r if B is None else _project(T, B)
+                                    for _, _, B, _ in at]), droppers=drops)
+
+
+def _checks(M_r: np.ndarray, n_b: int, lam: np.ndarray, n_inertia: int, n_free: int,
+            t0: float) -> dict:
+    """The body's ``checks``: its sizes and how mass-orthonormal its modal part is."""
+    n_q = M_r.shape[0] - n_b
     modal = M_r[n_b:, n_b:]
     off = modal - np.diag(np.diag(modal))
     n_att = int(np.isnan(lam).sum())
-    checks = {"interface_dof": int(n_b), "modes": int(n_q - n_att),
-              "attachment": n_att - min(n_inertia, n_att), "interface_residual":
-              min(n_inertia, n_att),
-              "size": int(n_b + n_q),
-              "full_free_dof": int(len(free)),
-              "modal_mass_max_offdiagonal": float(np.abs(off).max()) if n_q > 1 else 0.0,
-              "modal_mass_diagonal_error": float(np.abs(np.diag(modal) - 1).max())
-              if n_q else 0.0, "seconds": time.perf_counter() - t0}
-    log.info("Craig-Bampton: %d interface DOF + %d modes (of %d DOF) in %.2f s", n_b, n_q,
-             len(free), checks["seconds"])
-    return ReducedBody(np.asarray(node_ids), free, free[b], T, M_r, K_r, K_E, K_G, tens,
-                       tuple(groups), np.sqrt(np.maximum(lam[~np.isnan(lam)], 0)) / (2 * np.pi),
-                       checks, xyz, node_mass, **sampled)
+    return {"interface_dof": int(n_b), "modes": int(n_q - n_att),
+            "attachment": n_att - min(n_inertia, n_att),
+            "interface_residual": min(n_inertia, n_att), "size": int(n_b + n_q),
+            "full_free_dof": int(n_free),
+            "modal_mass_max_offdiagonal": float(np.abs(off).max()) if n_q > 1 else 0.0,
+            "modal_mass_diagonal_error": float(np.abs(np.diag(modal) - 1).max())
+            if n_q else 0.0, "seconds": time.perf_counter() - t0}
 
 
 def _enrich(parts, Kii, Mii, others):
