@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from functools import partial
 from numbers import Integral, Real
 from typing import NamedTuple
 
@@ -588,172 +589,13 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
     problems = check_design(design, lib)
     if problems:
         raise InputError(problems)
-    g = STANDARD_GRAVITY
-    xs = design.support_x
     sections = design.sections or ((0, len(design.spans)),)
-    three_d = design.stagger > 0
-    cw, mw = lib.conductors[design.contact_wire], lib.conductors[design.messenger_wire]
-    dr = lib.conductors[design.dropper_conductor]
-    m_top = lib.components[design.dropper_top_clamp].mass
-    m_bot = lib.components[design.dropper_bottom_clamp].mass
-    m_arm = lib.components[design.steady_arm].mass
     wires, points, droppers = [], [], []
-
-    def stagger_y(i: int) -> float:
-        return design.stagger * (1 if i % 2 == 0 else -1) if three_d else 0.0
-
-    for s, (a, b) in enumerate(sections):
-        sec = f"S{s + 1}"
-        prev_end = sections[s - 1][1] if s > 0 else None
-        next_start = sections[s + 1][0] if s + 1 < len(sections) else None
-
-        def lift(x, a=a, b=b, prev_end=prev_end, next_start=next_start):
-            x = np.asarray(x, dtype=float)
-            out = np.zeros(x.shape)
-            if prev_end is not None and prev_end > a:
-                xc = (xs[a] + xs[prev_end]) / 2
-                out += np.clip((xc - x) / (xc - xs[a]), 0, 1) ** 2 * design.overlap_lift
-            if next_start is not None and next_start < b:
-                xc = (xs[next_start] + xs[b]) / 2
-                out += np.clip((x - xc) / (xs[b] - xc), 0, 1) ** 2 * design.overlap_lift
-            return out
-
-        # the contact wire's lateral position at this section's supports
-        sup_y = np.array([stagger_y(i) for i in range(a, b + 1)])
-        if three_d:
-            in_overlap = np.zeros(b - a + 1, bool)
-            if prev_end is not None and prev_end > a:
-                in_overlap[: prev_end - a + 1] = True
-            if next_start is not None and next_start < b:
-                in_overlap[next_start - a:] = True
-            sup_y = sup_y + in_overlap * design.overlap_offset / 2 * (1 if s % 2 else -1)
-
-        def y_at(x, a=a, b=b, sup_y=sup_y):
-            return np.interp(x, xs[a:b + 1], sup_y)
-
-        sup = np.arange(a, b + 1)
-        z_sup_cw = _height(design, xs[sup]) + lift(xs[sup])
-        # droppers of the section: position, span, owner (messenger or stitch at support i)
-        d_x, d_owner = [], []
-        for i in range(a, b):
-            for off in design.dropper_offsets(xs[i + 1] - xs[i]):
-                x = xs[i] + off
-                owner = -1
-                if design.stitch:
-                    half = design.stitch.length / 2
-                    if off < half and a < i:
-                        owner = i
-                    elif xs[i + 1] - x < half and i + 1 < b:
-                        owner = i + 1
-                d_x.append(x)
-                d_owner.append(owner)
-        d_x, d_owner = np.array(d_x), np.array(d_owner)
-        d_span = np.searchsorted(xs, d_x) - 1
-        z_bot = _height(design, d_x) + lift(d_x)
-        if design.presag:
-            for i in range(a, b):
-                sel = d_span == i
-                xd = d_x[sel]
-                u = (xd - xd.min()) / max(xd.max() - xd.min(), 1e-12)
-                z_bot[sel] -= design.presag * 4 * u * (1 - u)
-        # contact wire: held at its ends and droppers, free at the steady arms
-        arms = xs[a + 1:b]
-        x_held = np.concatenate([[xs[a]], d_x, [xs[b]]])
-        z_held = np.concatenate([[z_sup_cw[0]], z_bot, [z_sup_cw[-1]]])
-        z_arm, cw_load = _string(x_held, z_held, arms, np.full(len(arms), m_arm * g),
-                                 cw.mass_per_length * g, design.contact_wire_tension)
-        f_dropper = cw_load[1:-1] + m_bot * g
-        z_mw_sup = z_sup_cw + design.system_height
-        z_top = z_bot + design.system_height
-        stitch_sup = [i for i in range(a + 1, b)] if design.stitch else []
-
-        def messenger_tension(x, stitch_sup=stitch_sup):
-            # a pretensioned stitch wire pulls its clamps together: the messenger between
-            # them carries its tension less the stitch wire's
-            tension = np.full(np.shape(x), design.messenger_tension)
-            for i in stitch_sup:
-                tension[np.abs(x - xs[i]) < design.stitch.length / 2] -= design.stitch.tension
-            return tension
-
-        z_stitch_ends = {i: (z_mw_sup[i - a], z_mw_sup[i - a]) for i in stitch_sup}
-        for _ in range(6):
-            top_load = f_dropper + dr.mass_per_length * g * (z_top - z_bot) + m_top * g
-            mw_free_x, mw_free_p = list(d_x[d_owner < 0]), list(top_load[d_owner < 0])
-            stitch_shapes = {}
-            for i in stitch_sup:
-                st = design.stitch
-                ends = np.array([xs[i] - st.length / 2, xs[i] + st.length / 2])
-                on = d_owner == i
-                zs, st_load = _string(ends, z_stitch_ends[i], d_x[on], top_load[on],
-                                      lib.conductors[st.conductor].mass_per_length * g,
-                                      st.tension)
-                stitch_shapes[i] = (ends, zs, on)
-                mw_free_x += list(ends)
-                mw_free_p += list(st_load)
-            order = np.argsort(mw_free_x)
-            fx, fp = np.array(mw_free_x)[order], np.array(mw_free_p)[order]
-            z_free, _ = _string(xs[sup], z_mw_sup, fx, fp, mw.mass_per_length * g,
-                                messenger_tension)
-            z_of = dict(zip(np.round(fx, 9), z_free, strict=True))
-            new_top = z_top.copy()
-            for k in np.where(d_owner < 0)[0]:
-                new_top[k] = z_of[round(d_x[k], 9)]
-            for i, (ends, zs, on) in stitch_shapes.items():
-                z_stitch_ends[i] = (z_of[round(ends[0], 9)], z_of[round(ends[1], 9)])
-                new_top[on] = zs
-            done = np.max(np.abs(new_top - z_top)) < 1e-7
-            z_top = new_top
-            if done:
-                break
-        _check_hung(design, sec, d_x, lift(d_x) > 0, f_dropper, z_top - z_bot,
-                    np.concatenate([z_arm, z_top]))
-
-        # --- survey rows -----------------------------------------------------------
-        cw_name, mw_name = f"{sec}.CW", f"{sec}.MW"
-        wires += [WireRow(cw_name, sec, "contact_wire", design.contact_wire,
-                          design.contact_wire_tension),
-                  WireRow(mw_name, sec, "messenger_wire", design.messenger_wire,
-                          design.messenger_tension)]
-        names = [f"{sec}.D{k + 1:03d}" for k in range(len(d_x))]
-        cw_rows = [(xs[a], z_sup_cw[0], "anchor", "", ""),
-                   (xs[b], z_sup_cw[-1], "tension", "", "")]
-        cw_rows += [(x, z, "steady_arm", "", design.steady_arm) for x, z in zip(arms, z_arm,
-                                                                                strict=True)]
-        cw_rows += [(x, z, "dropper", f"{n}b", "") for x, z, n in zip(d_x, z_bot, names,
-                                                                     strict=True)]
-        mw_rows = [(xs[a], z_mw_sup[0], "anchor", "", ""),
-                   (xs[b], z_mw_sup[-1], "tension", "", "")]
-        mw_rows += [(xs[i], z_mw_sup[i - a], "support", "", design.support)
-                    for i in range(a + 1, b)]
-        mw_rows += [(d_x[k], z_top[k], "dropper", f"{names[k]}t", "")
-                    for k in np.where(d_owner < 0)[0]]
-        for row_set, wire in ((cw_rows, cw_name), (mw_rows, mw_name)):
-            for x, z, role, joint, comp in sorted(row_set, key=lambda r: r[0]):
-                points.append(PointRow(wire, float(x), float(y_at(x) if wire == cw_name else 0),
-                                       float(z), role, joint, comp))
-        if design.stitch:
-            for i in stitch_sup:
-                ends, zs, on = stitch_shapes[i]
-                st_name = f"{sec}.Y{i}"
-                wires.append(WireRow(st_name, sec, "stitch_wire", design.stitch.conductor,
-                                     design.stitch.tension))
-                ze = z_stitch_ends[i]
-                rows = [(ends[0], ze[0], "stitch_end", f"{st_name}a", ""),
-                        (ends[1], ze[1], "stitch_end", f"{st_name}b", "")]
-                rows += [(d_x[k], z_top[k], "dropper", f"{names[k]}t", "") for k in np.where(on)[0]]
-                for x, z, role, joint, comp in sorted(rows, key=lambda r: r[0]):
-                    points.append(PointRow(st_name, float(x), 0.0, float(z), role, joint, comp))
-                for x, z, joint in ((ends[0], ze[0], f"{st_name}a"),
-                                    (ends[1], ze[1], f"{st_name}b")):
-                    points.append(PointRow(mw_name, float(x), 0.0, float(z), "stitch_end", joint,
-                                           "clamp-stitch"))
-        for n in names:
-            droppers.append(DropperRow(
-                n, f"{n}t", f"{n}b", design.dropper_conductor, sec, design.dropper_stiffness,
-                "" if design.dropper_top_clamp == "clamp-dropper-mw" else design.dropper_top_clamp,
-                "" if design.dropper_bottom_clamp == "clamp-dropper-cw"
-                else design.dropper_bottom_clamp))
-
+    for s in range(len(sections)):
+        rows = _section_rows(design, lib, _section(sections, s))
+        wires += rows[0]
+        points += rows[1]
+        droppers += rows[2]
     # messenger rows must be in x order per wire (stitch ends were appended)
     order = {w.name: k for k, w in enumerate(wires)}
     points.sort(key=lambda p: (order[p.wire], p.x))
@@ -762,7 +604,281 @@ def generate(design: LineDesign, library: Library | None = None) -> Survey:
         meta["damping_ratio"] = design.damping_ratio
     source = design.origin.file if design.origin else f"<design {design.name}>"
     return Survey(name=design.name, wires=wires, points=points, droppers=droppers, library=lib,
-                  element_length=design.element_length, gravity=g, meta=meta, source=source)
+                  element_length=design.element_length, gravity=STANDARD_GRAVITY, meta=meta,
+                  source=source)
+
+
+class _Section(NamedTuple):
+    """Tension section ``index`` (named ``name``) over supports ``a`` to ``b``;
+    ``prev_end``/``next_start``: the support where the section before ends and the one
+    after starts (None at the line's ends): past them the sections overlap."""
+
+    index: int
+    name: str
+    a: int
+    b: int
+    prev_end: int | None
+    next_start: int | None
+
+    @property
+    def starts_in_overlap(self) -> bool:
+        return self.prev_end is not None and self.prev_end > self.a
+
+    @property
+    def ends_in_overlap(self) -> bool:
+        return self.next_start is not None and self.next_start < self.b
+
+
+def _section(sections: tuple, s: int) -> _Section:
+    a, b = sections[s]
+    return _Section(s, f"S{s + 1}", a, b, sections[s - 1][1] if s > 0 else None,
+                    sections[s + 1][0] if s + 1 < len(sections) else None)
+
+
+class _Heights(NamedTuple):
+    """A section's designed geometry: droppers at ``d_x`` [m] held by ``d_owner`` (-1 the
+    messenger, else the support whose stitch wire holds them); heights [m] of the contact
+    wire at its supports (``z_sup``), dropper bottoms (``z_bot``) and steady arms
+    (``z_arm`` at ``arms``), of the messenger at its supports (``z_mw_sup``) and the dropper
+    tops (``z_top``); the stitch wires ``{support: (ends x, heights of the droppers on
+    it, which droppers)}`` and their ends' heights."""
+
+    d_x: np.ndarray
+    d_owner: np.ndarray
+    z_sup: np.ndarray
+    z_bot: np.ndarray
+    arms: np.ndarray
+    z_arm: np.ndarray
+    z_mw_sup: np.ndarray
+    z_top: np.ndarray
+    stitch_shapes: dict
+    z_stitch_ends: dict
+
+
+def _section_rows(design: LineDesign, lib: Library, sec: _Section) -> tuple[list, list, list]:
+    """The wire, point and dropper rows of one tension section."""
+    xs = design.support_x
+    d_x, d_owner = _section_droppers(design, xs, sec)
+    z_sup, z_bot, arms, z_arm, f_dropper = _contact_wire_heights(design, lib, xs, sec, d_x)
+    z_mw_sup = z_sup + design.system_height
+    z_top, stitch_shapes, z_stitch_ends = _messenger_heights(
+        design, lib, xs, sec, d_x, d_owner, z_bot, f_dropper, z_mw_sup)
+    _check_hung(design, sec.name, d_x, _lift(design, xs, sec, d_x) > 0, f_dropper,
+                z_top - z_bot, np.concatenate([z_arm, z_top]))
+    h = _Heights(d_x, d_owner, z_sup, z_bot, arms, z_arm, z_mw_sup, z_top, stitch_shapes,
+                 z_stitch_ends)
+    cw_name, mw_name = f"{sec.name}.CW", f"{sec.name}.MW"
+    wires = [WireRow(cw_name, sec.name, "contact_wire", design.contact_wire,
+                     design.contact_wire_tension),
+             WireRow(mw_name, sec.name, "messenger_wire", design.messenger_wire,
+                     design.messenger_tension)]
+    names = [f"{sec.name}.D{k + 1:03d}" for k in range(len(d_x))]
+    y_sup = _support_stagger(design, sec)
+    points = (_sorted_points(cw_name, _contact_wire_points(design, xs, sec, h, names),
+                             lambda x: np.interp(x, xs[sec.a:sec.b + 1], y_sup))
+              + _sorted_points(mw_name, _messenger_points(design, xs, sec, h, names)))
+    for i in stitch_shapes:  # in support order
+        wires.append(WireRow(f"{sec.name}.Y{i}", sec.name, "stitch_wire",
+                             design.stitch.conductor, design.stitch.tension))
+        points += _stitch_points(sec, h, names, i, mw_name)
+    return wires, points, _dropper_rows(design, sec, names)
+
+
+def _lift(design: LineDesign, xs: np.ndarray, sec: _Section, x) -> np.ndarray:
+    """The rise [m] of the section's wires at ``x`` [m] in its overlaps: from the middle
+    of an overlap along a parabola to ``overlap_lift`` at the anchor at its end."""
+    x = np.asarray(x, dtype=float)
+    out = np.zeros(x.shape)
+    if sec.starts_in_overlap:
+        xc = (xs[sec.a] + xs[sec.prev_end]) / 2
+        out += np.clip((xc - x) / (xc - xs[sec.a]), 0, 1) ** 2 * design.overlap_lift
+    if sec.ends_in_overlap:
+        xc = (xs[sec.next_start] + xs[sec.b]) / 2
+        out += np.clip((x - xc) / (xs[sec.b] - xc), 0, 1) ** 2 * design.overlap_lift
+    return out
+
+
+def _support_stagger(design: LineDesign, sec: _Section) -> np.ndarray:
+    """The contact wire's lateral position [m] at the section's supports: the stagger,
+    alternating, shifted by half the overlap offset (sections alternating) in overlaps."""
+    a, b = sec.a, sec.b
+    three_d = design.stagger > 0
+    sup_y = np.array([(design.stagger * (1 if i % 2 == 0 else -1) if three_d else 0.0)
+                      for i in range(a, b + 1)])
+    if three_d:
+        in_overlap = np.zeros(b - a + 1, bool)
+        if sec.starts_in_overlap:
+            in_overlap[: sec.prev_end - a + 1] = True
+        if sec.ends_in_overlap:
+            in_overlap[sec.next_start - a:] = True
+        sup_y = sup_y + in_overlap * design.overlap_offset / 2 * (1 if sec.index % 2 else -1)
+    return sup_y
+
+
+def _section_droppers(design: LineDesign, xs: np.ndarray,
+                      sec: _Section) -> tuple[np.ndarray, np.ndarray]:
+    """Dropper positions [m] of the section and their owner: -1 the messenger, else the
+    support whose stitch wire holds them (within half its length of that support)."""
+    a, b = sec.a, sec.b
+    d_x, d_owner = [], []
+    for i in range(a, b):
+        for off in design.dropper_offsets(xs[i + 1] - xs[i]):
+            x = xs[i] + off
+            owner = -1
+            if design.stitch:
+                half = design.stitch.length / 2
+                if off < half and a < i:
+                    owner = i
+                elif xs[i + 1] - x < half and i + 1 < b:
+                    owner = i + 1
+            d_x.append(x)
+            d_owner.append(owner)
+    return np.array(d_x), np.array(d_owner)
+
+
+def _contact_wire_heights(design: LineDesign, lib: Library, xs: np.ndarray, sec: _Section,
+                          d_x: np.ndarray) -> tuple:
+    """The contact wire: its heights [m] at the supports and dropper bottoms (nominal
+    profile plus overlap lift, less the presag), the steady arms' x and heights (a string
+    held at its ends and droppers) and the droppers' forces [N] (with their bottom clamp)."""
+    g = STANDARD_GRAVITY
+    a, b = sec.a, sec.b
+    cw = lib.conductors[design.contact_wire]
+    m_bot = lib.components[design.dropper_bottom_clamp].mass
+    m_arm = lib.components[design.steady_arm].mass
+    sup = np.arange(a, b + 1)
+    z_sup = _height(design, xs[sup]) + _lift(design, xs, sec, xs[sup])
+    d_span = np.searchsorted(xs, d_x) - 1
+    z_bot = _height(design, d_x) + _lift(design, xs, sec, d_x)
+    if design.presag:
+        for i in range(a, b):
+            sel = d_span == i
+            xd = d_x[sel]
+            u = (xd - xd.min()) / max(xd.max() - xd.min(), 1e-12)
+            z_bot[sel] -= design.presag * 4 * u * (1 - u)
+    # held at its ends and droppers, free at the steady arms
+    arms = xs[a + 1:b]
+    x_held = np.concatenate([[xs[a]], d_x, [xs[b]]])
+    z_held = np.concatenate([[z_sup[0]], z_bot, [z_sup[-1]]])
+    z_arm, cw_load = _string(x_held, z_held, arms, np.full(len(arms), m_arm * g),
+                             cw.mass_per_length * g, design.contact_wire_tension)
+    return z_sup, z_bot, arms, z_arm, cw_load[1:-1] + m_bot * g
+
+
+def _messenger_tension(design: LineDesign, xs: np.ndarray, stitch_sup: list[int], x):
+    """The messenger's tension [N] at ``x`` [m]: between the clamps of a pretensioned
+    stitch wire (which pulls them together) its tension less the stitch wire's."""
+    tension = np.full(np.shape(x), design.messenger_tension)
+    for i in stitch_sup:
+        tension[np.abs(x - xs[i]) < design.stitch.length / 2] -= design.stitch.tension
+    return tension
+
+
+def _messenger_heights(design: LineDesign, lib: Library, xs: np.ndarray, sec: _Section,
+                       d_x, d_owner, z_bot, f_dropper, z_mw_sup) -> tuple:
+    """Heights [m] of the dropper tops and the stitch wires (shapes and end heights): a
+    fixed point of at most six passes, as the droppers' weight depends on their length."""
+    stitch_sup = list(range(sec.a + 1, sec.b)) if design.stitch else []
+    z_top = z_bot + design.system_height
+    z_stitch_ends = {i: (z_mw_sup[i - sec.a], z_mw_sup[i - sec.a]) for i in stitch_sup}
+    stitch_shapes: dict = {}
+    tension = partial(_messenger_tension, design, xs, stitch_sup)
+    for _ in range(6):
+        new_top, stitch_shapes, z_stitch_ends = _messenger_pass(
+            design, lib, xs, sec, d_x, d_owner, z_bot, z_top, f_dropper, z_mw_sup,
+            z_stitch_ends, tension)
+        done = np.max(np.abs(new_top - z_top)) < 1e-7
+        z_top = new_top
+        if done:
+            break
+    return z_top, stitch_shapes, z_stitch_ends
+
+
+def _messenger_pass(design: LineDesign, lib: Library, xs, sec: _Section, d_x, d_owner, z_bot,
+                    z_top, f_dropper, z_mw_sup, z_stitch_ends, tension) -> tuple:
+    """One pass: the droppers' loads on the dropper tops from their current lengths, each
+    stitch wire a string between its ends, the messenger a string between its supports
+    loaded by its droppers and stitch ends; the new top heights, stitch shapes and ends."""
+    g = STANDARD_GRAVITY
+    dr = lib.conductors[design.dropper_conductor]
+    m_top = lib.components[design.dropper_top_clamp].mass
+    top_load = f_dropper + dr.mass_per_length * g * (z_top - z_bot) + m_top * g
+    mw_free_x, mw_free_p = list(d_x[d_owner < 0]), list(top_load[d_owner < 0])
+    stitch_shapes = {}
+    for i in z_stitch_ends:
+        st = design.stitch
+        ends = np.array([xs[i] - st.length / 2, xs[i] + st.length / 2])
+        on = d_owner == i
+        zs, st_load = _string(ends, z_stitch_ends[i], d_x[on], top_load[on],
+                              lib.conductors[st.conductor].mass_per_length * g, st.tension)
+        stitch_shapes[i] = (ends, zs, on)
+        mw_free_x += list(ends)
+        mw_free_p += list(st_load)
+    order = np.argsort(mw_free_x)
+    fx, fp = np.array(mw_free_x)[order], np.array(mw_free_p)[order]
+    mw = lib.conductors[design.messenger_wire]
+    z_free, _ = _string(xs[sec.a:sec.b + 1], z_mw_sup, fx, fp, mw.mass_per_length * g, tension)
+    z_of = dict(zip(np.round(fx, 9), z_free, strict=True))
+    new_top = z_top.copy()
+    for k in np.where(d_owner < 0)[0]:
+        new_top[k] = z_of[round(d_x[k], 9)]
+    new_ends = {}
+    for i, (ends, zs, on) in stitch_shapes.items():
+        new_ends[i] = (z_of[round(ends[0], 9)], z_of[round(ends[1], 9)])
+        new_top[on] = zs
+    return new_top, stitch_shapes, new_ends
+
+
+def _sorted_points(wire: str, rows: list[tuple], y_at=None) -> list[PointRow]:
+    """Point rows of ``wire`` in x order from ``(x, z, role, joint, component)``; ``y_at``:
+    the lateral position at x (None: 0)."""
+    return [PointRow(wire, float(x), float(y_at(x)) if y_at else 0.0, float(z), role, joint,
+                     comp) for x, z, role, joint, comp in sorted(rows, key=lambda r: r[0])]
+
+
+def _contact_wire_points(design: LineDesign, xs, sec: _Section, h: _Heights,
+                         names: list[str]) -> list[tuple]:
+    """The contact wire's ends, steady arms and dropper bottoms."""
+    rows = [(xs[sec.a], h.z_sup[0], "anchor", "", ""),
+            (xs[sec.b], h.z_sup[-1], "tension", "", "")]
+    rows += [(x, z, "steady_arm", "", design.steady_arm)
+             for x, z in zip(h.arms, h.z_arm, strict=True)]
+    return rows + [(x, z, "dropper", f"{n}b", "")
+                   for x, z, n in zip(h.d_x, h.z_bot, names, strict=True)]
+
+
+def _messenger_points(design: LineDesign, xs, sec: _Section, h: _Heights,
+                      names: list[str]) -> list[tuple]:
+    """The messenger's ends, supports and the tops of the droppers it holds."""
+    a, b = sec.a, sec.b
+    rows = [(xs[a], h.z_mw_sup[0], "anchor", "", ""), (xs[b], h.z_mw_sup[-1], "tension", "", "")]
+    rows += [(xs[i], h.z_mw_sup[i - a], "support", "", design.support) for i in range(a + 1, b)]
+    return rows + [(h.d_x[k], h.z_top[k], "dropper", f"{names[k]}t", "")
+                   for k in np.where(h.d_owner < 0)[0]]
+
+
+def _stitch_points(sec: _Section, h: _Heights, names: list[str], i: int,
+                   mw_name: str) -> list[PointRow]:
+    """The stitch wire at support ``i``: its ends and dropper tops, then its ends on the
+    messenger (their clamps)."""
+    ends, _, on = h.stitch_shapes[i]
+    st_name = f"{sec.name}.Y{i}"
+    ze = h.z_stitch_ends[i]
+    rows = [(ends[0], ze[0], "stitch_end", f"{st_name}a", ""),
+            (ends[1], ze[1], "stitch_end", f"{st_name}b", "")]
+    rows += [(h.d_x[k], h.z_top[k], "dropper", f"{names[k]}t", "") for k in np.where(on)[0]]
+    return _sorted_points(st_name, rows) + [
+        PointRow(mw_name, float(x), 0.0, float(z), "stitch_end", joint, "clamp-stitch")
+        for x, z, joint in ((ends[0], ze[0], f"{st_name}a"), (ends[1], ze[1], f"{st_name}b"))]
+
+
+def _dropper_rows(design: LineDesign, sec: _Section, names: list[str]) -> list[DropperRow]:
+    """One dropper row per dropper (clamps named only where not the default)."""
+    top = "" if design.dropper_top_clamp == "clamp-dropper-mw" else design.dropper_top_clamp
+    bottom = ("" if design.dropper_bottom_clamp == "clamp-dropper-cw"
+              else design.dropper_bottom_clamp)
+    return [DropperRow(n, f"{n}t", f"{n}b", design.dropper_conductor, sec.name,
+                       design.dropper_stiffness, top, bottom) for n in names]
 
 
 def parse_spans(text: str, max_spans: int = DesignLimits.max_spans) -> tuple[float, ...]:
