@@ -559,7 +559,7 @@ def _to_model(bdf, path: Path, ix: DeckIndex, notes: list[str]) -> Model:
                      "compression); read as tension-only droppers, the same while taut",
                      path.name, linear_rods)
     L0, alpha_known = _unstressed_lengths(bdf, an, eids, els, grid_ids, props, L, notes)
-    wires, order, flipped, conductors = _wires(bdf, path, eids, pos, rod, xyz, props, L, L0,
+    wires, order, flipped, conductors = _wires(bdf, path, eids, pos, rod, xyz, props, L,
                                                alpha_known=alpha_known)
     el_nodes = grid_ids[order]
     el_nodes[flipped] = el_nodes[flipped][:, ::-1]
@@ -726,13 +726,44 @@ def _conductor_name(bdf, mid: int) -> str | None:
     return m.group(1) if m else None
 
 
-def _wires(bdf, path, eids, pos, rod, xyz, props, L, L0, alpha_known: bool):
+def _wires(bdf, path, eids, pos, rod, xyz, props, L, alpha_known: bool):
     """Wires by topology: ``{'rows', 'role', 'section', 'name', 'conductor', 'nodes'}``
     per wire, the model's element order (wire by wire, along each chain), the reversed
     elements and the conductors. Where the deck's temperature load sets pre-strains
     (``alpha_known`` False) a MAT1's A carries a strain, not the conductor's expansion
     coefficient, which is then unknown (0)."""
-    # conductors: physical properties alone (the MAT1 A of a pre-strain group is not one)
+    cond, conductors, cond_name = _conductors(bdf, path, rod, props, alpha_known)
+    beams = np.flatnonzero(~rod)
+    chains = deck_topology.wire_chains(pos[beams], cond[beams], xyz)
+    part = deck_topology.components(pos, len(xyz))
+    # sections in order along the track (lowest x first)
+    part_x = {int(p): float(xyz[part == p, 0].min()) for p in np.unique(part)}
+    sec_rank = {p: k + 1 for k, p in enumerate(sorted(part_x, key=part_x.get))}
+    chain_sec = np.array([part[c.nodes[0]] for c in chains])
+    roles = deck_topology.roles(chains, pos[rod], xyz[:, 2], chain_sec)
+    table = _WireTable(_wire_tags(path), eids, cond, cond_name)
+    for p in sorted(sec_rank, key=sec_rank.get):
+        mine = [k for k in range(len(chains)) if chain_sec[k] == p]
+        mine.sort(key=lambda k: (("contact_wire", "messenger_wire", "stitch_wire")
+                                 .index(roles[k]), xyz[chains[k].nodes, 0].min()))
+        sec = table.section_name([r for k in mine for r in beams[chains[k].elements]],
+                                 f"S{sec_rank[p]}")
+        table.add_chains(sec, [chains[k] for k in mine], [roles[k] for k in mine], beams)
+        drops = [r for r in np.flatnonzero(rod) if part[pos[r, 0]] == p]
+        drops.sort(key=lambda r: xyz[pos[r], 0].mean())
+        table.add_droppers(sec, drops, pos, xyz, props, L)
+    wires, order = table.wires, np.array(table.order)
+    new_pos = np.empty(len(eids), np.int64)
+    new_pos[order] = np.arange(len(order))
+    wires["orig_rows"] = wires["rows"]
+    wires["rows"] = [new_pos[r] for r in wires["rows"]]
+    return wires, order, table.flipped[order], conductors
+
+
+def _conductors(bdf, path, rod, props, alpha_known: bool):
+    """The conductors of the deck's elements, by their physical properties alone (the MAT1
+    A of a pre-strain group is not one): each element's conductor index ``(m,)``, the
+    conductors by name and the name of each index."""
     key = np.stack([np.where(rod, 1.0, 0.0), props["E"], props["A"] * ~rod, props["I"],
                     props["mu"]], axis=1)
     _, cond = np.unique(np.round(key, 12), axis=0, return_inverse=True)
@@ -752,70 +783,66 @@ def _wires(bdf, path, eids, pos, rod, xyz, props, L, L0, alpha_known: bool):
             float(props["E"][k] * props["I"][k]),
             f"Nastran {kind} property {props['pid'][k]} / MAT1 {props['mid'][k]} of {path.name}")
         cond_name[int(c)] = name
-    n_nodes = len(xyz)
-    beams = np.flatnonzero(~rod)
-    chains = deck_topology.wire_chains(pos[beams], cond[beams], xyz)
-    part = deck_topology.components(pos, n_nodes)
-    tags = _wire_tags(path)
-    # sections in order along the track (lowest x first)
-    part_x = {int(p): float(xyz[part == p, 0].min()) for p in np.unique(part)}
-    sec_rank = {p: k + 1 for k, p in enumerate(sorted(part_x, key=part_x.get))}
-    chain_sec = np.array([part[c.nodes[0]] for c in chains])
-    roles = deck_topology.roles(chains, pos[rod], xyz[:, 2], chain_sec)
-    drop_rows = np.flatnonzero(rod)
-    wires = {k: [] for k in ("rows", "role", "section", "name", "conductor", "stiffness",
-                             "nodes")}
+    return cond, conductors, cond_name
 
-    def section_name(p: int, rows) -> str:
-        tagged = [tags[int(eids[r])]["section"] for r in rows if int(eids[r]) in tags]
-        return Counter(tagged).most_common(1)[0][0] if tagged else f"S{sec_rank[p]}"
 
-    def add(rows, role, sec, default_name, stiffness=np.nan):
-        tagged = [tags[int(eids[r])]["name"] for r in rows if int(eids[r]) in tags]
-        name = Counter(tagged).most_common(1)[0][0] if tagged else default_name
+class _WireTable:
+    """The wires :func:`_wires` finds, named by the deck's wire tags (the most common tag
+    of their elements) where it has them, else by section and role; the model's element
+    order and which elements it reverses."""
+
+    ABBREVIATION = {"contact_wire": "CW", "messenger_wire": "MW", "stitch_wire": "Y"}
+
+    def __init__(self, tags: dict, eids, cond, cond_name: dict):
+        self.tags, self.eids, self.cond, self.cond_name = tags, eids, cond, cond_name
+        self.wires = {k: [] for k in ("rows", "role", "section", "name", "conductor",
+                                      "stiffness", "nodes")}
+        self.order: list[int] = []
+        self.flipped = np.zeros(len(eids), bool)
+
+    def _tagged(self, rows, key: str) -> str | None:
+        tagged = [self.tags[int(self.eids[r])][key] for r in rows
+                  if int(self.eids[r]) in self.tags]
+        return Counter(tagged).most_common(1)[0][0] if tagged else None
+
+    def section_name(self, rows, default: str) -> str:
+        return self._tagged(rows, "section") or default
+
+    def _add(self, rows, role, sec, default_name, stiffness=np.nan):
+        wires = self.wires
+        name = self._tagged(rows, "name") or default_name
         if name in wires["name"]:
             name = f"{name}-{len(wires['name'])}"
         wires["rows"].append(np.asarray(rows))
         wires["role"].append(role)
         wires["section"].append(sec)
         wires["name"].append(name)
-        wires["conductor"].append(cond_name[int(cond[rows[0]])])
+        wires["conductor"].append(self.cond_name[int(self.cond[rows[0]])])
         wires["stiffness"].append(stiffness)
 
-    flipped_all = np.zeros(len(eids), bool)
-    order: list[int] = []
-    abbrev = {"contact_wire": "CW", "messenger_wire": "MW", "stitch_wire": "Y"}
-    for p in sorted(sec_rank, key=sec_rank.get):
-        mine = [k for k in range(len(chains)) if chain_sec[k] == p]
-        mine.sort(key=lambda k: (("contact_wire", "messenger_wire", "stitch_wire")
-                                 .index(roles[k]), xyz[chains[k].nodes, 0].min()))
-        sec = section_name(p, [r for k in mine for r in beams[chains[k].elements]])
+    def add_chains(self, sec: str, chains: list, roles: list[str], beams) -> None:
+        """The section's wires (chains of beam rows ``beams``), in order of role and x."""
         counts: Counter = Counter()
-        for k in mine:
-            c = chains[k]
+        for c, role in zip(chains, roles, strict=True):
             rows = beams[c.elements]
-            flipped_all[rows] = c.flipped
-            counts[roles[k]] += 1
-            n = counts[roles[k]]
-            suffix = "" if roles[k] != "stitch_wire" and n == 1 else str(n)
-            wires["nodes"].append(c.nodes)
-            add(rows, roles[k], sec, f"{sec}.{abbrev[roles[k]]}{suffix}")
-            order.extend(rows.tolist())
-        drops = [r for r in drop_rows if part[pos[r, 0]] == p]
-        drops.sort(key=lambda r: xyz[pos[r], 0].mean())
+            self.flipped[rows] = c.flipped
+            counts[role] += 1
+            n = counts[role]
+            suffix = "" if role != "stitch_wire" and n == 1 else str(n)
+            self.wires["nodes"].append(c.nodes)
+            self._add(rows, role, sec, f"{sec}.{self.ABBREVIATION[role]}{suffix}")
+            self.order.extend(rows.tolist())
+
+    def add_droppers(self, sec: str, drops: list, pos, xyz, props: dict, L) -> None:
+        """The section's droppers (rod rows ``drops`` in x order), top grid first (ours run
+        from the messenger down), each with its stiffness E A / L [N/m]."""
         for j, r in enumerate(drops, start=1):
-            # top grid first (our droppers run from the messenger down)
             if xyz[pos[r, 0], 2] < xyz[pos[r, 1], 2]:
-                flipped_all[r] = True
-            wires["nodes"].append(None)
-            add([r], "dropper", sec, f"{sec}.D{j}",
-                stiffness=float(props["E"][r] * props["A"][r] / L[r]))
-            order.append(int(r))
-    new_pos = np.empty(len(eids), np.int64)
-    new_pos[np.array(order)] = np.arange(len(order))
-    wires["orig_rows"] = wires["rows"]
-    wires["rows"] = [new_pos[r] for r in wires["rows"]]
-    return wires, np.array(order), flipped_all[np.array(order)], conductors
+                self.flipped[r] = True
+            self.wires["nodes"].append(None)
+            self._add([r], "dropper", sec, f"{sec}.D{j}",
+                      stiffness=float(props["E"][r] * props["A"][r] / L[r]))
+            self.order.append(int(r))
 
 
 def _springs(bdf, ix: DeckIndex, line_nodes: set, notes: list[str]):
