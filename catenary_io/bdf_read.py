@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from catenary_io import deck_topology
-from catenary_io.bdf import SEED_NLPARM, DeckSettings
+from catenary_io.bdf import SEED_NLPARM, DeckSettings, _quiet_log
 from catenary_io.errors import FormatError, InputError, ModelError, Problem
 from catenary_io.library import Conductor
 from catenary_io.model import (
@@ -272,8 +272,6 @@ def read_deck(path: str | Path, strict: bool = False) -> DeckModel:
 
 def _parse(path: Path, ix: DeckIndex):
     from pyNastran.bdf.bdf import BDF
-
-    from catenary_io.bdf import _quiet_log
 
     bdf = BDF(debug=False, log=_quiet_log())
     printed = io.StringIO()

@@ -42,6 +42,7 @@ from scipy.linalg.lapack import dgtsv
 
 from catenary_io.errors import InputError, Problem, SolverError
 from catenary_io.library import Library, builtin_library
+from catenary_io.mesh import MAX_NODES_VARIABLE, node_budget
 from catenary_io.survey import DropperRow, PointRow, Survey, WireRow
 from catenary_io.units import STANDARD_GRAVITY
 
@@ -473,8 +474,6 @@ def estimated_nodes(design: LineDesign) -> int:
 
 
 def _check_size(d: LineDesign, lib: Library) -> list[Problem]:
-    from catenary_io.mesh import MAX_NODES_VARIABLE, node_budget
-
     budget, nodes = node_budget(), estimated_nodes(d)
     if nodes <= budget:
         return []

@@ -70,6 +70,7 @@ import numpy as np
 
 from catenary_io import __version__, atomic
 from catenary_io.errors import FormatError, InputError, Problem
+from catenary_io.mbdyn import nodal_shapes
 
 BODY_BLOCKS = ("mdCM", "J", "Ct", "Cr", "Me", "Gr", "Ge", "Oe", "ksigma", "Ke", "De")
 NODE_BLOCKS = ("origin", "phi", "psi", "AP")
@@ -147,8 +148,6 @@ def sid_text(body, node_pos, anchors: dict, damping: np.ndarray, title: str = ""
     ``body.node_ids``; the file numbers them by those ids). ``anchors``:
     ``{group index: [(node position, unit pull direction (3,)), ...]}``; ``damping``
     ``(r, r)``."""
-    from catenary_io.mbdyn import nodal_shapes
-
     nq = body.size
     x = np.asarray(body.xyz, float)  # (n, 3) [m]
     m = np.asarray(body.node_mass, float)  # (n,) [kg]
