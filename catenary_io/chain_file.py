@@ -11,6 +11,7 @@ written beside it) and ``chain.json``, which any JSON reader takes::
                  "extent_m": [x0, x1], "coordinates": 1890,
                  "interface": [{"node": 1234, "component": "uz", "xyz_m": [x, y, z]}, ...],
                  "files": {"sid": "body_01.sid", "mbdyn": "body_01.fem"}}, ...],
+     "files": {"mbdyn": "chain.mbd"},
      "joints": [{"bodies": [0, 1], "nodes": [{"node": 1234, "xyz_m": [...],
                  "components": ["ux", "uz", "ry"]}, ...]}, ...],
      "checks": {...}}
@@ -18,8 +19,10 @@ written beside it) and ``chain.json``, which any JSON reader takes::
 A body's interface coordinate *is* the displacement of the DOF it names (Craig-Bampton),
 so two bodies join by making their coordinates of the same (node, component) one: the
 ``joints`` list says which; in a multibody code that is a rigid joint of the two bodies'
-nodes there, in all the components listed. Components: ux, uy, uz (translations [m]),
-rx, ry, rz (rotations [rad]). Numbers that are not finite are written as null.
+nodes there, in all the components listed (``chain.mbd``, MBDyn's main input of the
+chain, does that: :func:`catenary_io.mbdyn.chain_cards`). Components: ux, uy, uz
+(translations [m]), rx, ry, rz (rotations [rad]). Numbers that are not finite are
+written as null.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from catenary_io.errors import FormatError, Problem
 FORMAT = "catenary-chain"
 VERSION = 1
 COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
+MBDYN_INPUT = "chain.mbd"  # the MBDyn main input joining the bodies
 
 
 def body_file(k: int) -> str:
@@ -94,15 +98,24 @@ def chain_description(chain, model_name: str = "", files: dict | None = None) ->
 def write_chain(folder: str | Path, chain, model_name: str = "",
                 files: dict | None = None) -> Path:
     """Write every body's file and ``chain.json`` into ``folder`` (each atomically; the
-    description last, so a folder with a ``chain.json`` has all its bodies)."""
+    description last, so a folder with a ``chain.json`` has all its bodies). Where every
+    body has its MBDyn ``.fem`` (``files[k]["mbdyn"]``, written already), also
+    ``chain.mbd``, the MBDyn main input that joins them
+    (:func:`catenary_io.mbdyn.chain_main_input`: no loads, one step; the description
+    names it under ``files``)."""
     from catenary_io.flexbody import write_body
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     for k, b in enumerate(chain.bodies):
         write_body(folder / body_file(k), b, f"{model_name} body {k + 1}")
-    text = json.dumps(chain_description(chain, model_name, files), indent=1,
-                      allow_nan=False)
+    description = chain_description(chain, model_name, files)
+    if all("mbdyn" in (files or {}).get(k, {}) for k in range(len(chain.bodies))):
+        from catenary_io.mbdyn import chain_main_input
+
+        write_text(folder / MBDYN_INPUT, chain_main_input(description, folder))
+        description["files"] = {"mbdyn": MBDYN_INPUT}
+    text = json.dumps(description, indent=1, allow_nan=False)
     return write_text(folder / "chain.json", text + "\n")
 
 

@@ -87,6 +87,7 @@ LINE_BUFFER = 8192  # MBDyn reads whole lines into char[BUFSIZ]
 COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
 COORDINATES = ("craig-bampton", "normal")
 DIAGONAL_TOL = 1e-10  # relative: off-diagonal terms of a modal damping matrix taken as round-off
+RIGID_TOL = 1e-12  # relative to the largest: eigenvalues of rigid-body modes, eigh's round-off
 log = logging.getLogger(__name__)
 
 
@@ -152,10 +153,15 @@ def normal_coordinates(M, K, D=None) -> tuple[np.ndarray, np.ndarray, np.ndarray
     """``(V, M_n, K_n, D_n)``: the body's free-interface modes ``V`` ``(r, r)``
     (mass-normalised, ``V^T M V = I``), in which ``M_n = I`` and ``K_n = diag(w^2)`` hold
     exactly and ``D_n = V^T D V``, diagonal where its off-diagonal terms are round-off
-    (below ``DIAGONAL_TOL`` of its largest diagonal term: Rayleigh damping)."""
+    (below ``DIAGONAL_TOL`` of its largest diagonal term: Rayleigh damping). An
+    eigenvalue within ``RIGID_TOL`` of the largest is a rigid-body mode: 0 exactly."""
     import scipy.linalg as la
 
     lam, V = la.eigh(K, M)
+    # a rigid-body mode (a chain's inner body is free along the line until its
+    # neighbours hold it) comes out at round-off, either sign: MBDyn's single factor
+    # damping, 2 z sqrt(k m), is not a number for a negative k and its assembly diverges
+    lam[np.abs(lam) <= RIGID_TOL * np.abs(lam).max(initial=0.0)] = 0.0
     r = len(lam)
     Dn = None
     if D is not None:
@@ -688,3 +694,196 @@ def _vector(v, what) -> np.ndarray:
 
 def _numbers(values) -> str:
     return ", ".join(_ZERO.sub("0", f"{v + 0.0:.16e}") for v in np.ravel(values))
+
+
+
+@dataclass(frozen=True)
+class ChainCards:
+    """The main-input cards of a chain of bodies (:func:`chain_cards`): ``nodes`` go in
+    ``begin: nodes``, ``elements`` in ``begin: elements``, with ``structural_nodes`` and
+    ``joints`` of them. ``labels`` maps each FEM node id made a structural node (the
+    cut nodes, then the ones asked for) to its label, the place for loads; ``bodies``:
+    per body, the interface nodes its modal element lists ``{FEM node id: label}``."""
+
+    nodes: str
+    elements: str
+    structural_nodes: int
+    joints: int
+    labels: dict
+    bodies: tuple
+
+
+def chain_cards(description: dict, folder: str | Path, *, nodes=(),
+                damping="from file") -> ChainCards:
+    """The MBDyn cards that join the bodies of a chain: each body a clamped ``modal``
+    joint (label ``k + 1``) of its own ``.fem`` file (its fixed supports are zero rows of
+    its modes, so clamping the element holds them, as :func:`main_input` does), every
+    cut node one ``static`` structural node at its FEM position that the modal elements
+    of the bodies sharing it list as their interface node: MBDyn's joint of a modal
+    element and its interface node then makes the node's motion each body's motion
+    there, which joins the bodies.
+
+    A modal element ties all six components of an interface node. Where a cut joins
+    fewer (a planar line: ux, uz, ry), each body but the first gets its own node at the
+    cut instead, and a ``total joint`` ties it to the first body's in exactly the joined
+    components: the out-of-plane ones, zero in every body, would otherwise be held twice
+    (a singular Jacobian: measured on EN 50318 in 3 bodies, MBDyn's frequencies 1.3 %
+    off, and spurious ones; with the total joint within 2e-8).
+
+    ``description``: the ``chain.json`` content (:mod:`catenary_io.chain_file`), each
+    body with ``files: {"mbdyn": name}``; ``folder``: where those files are (the cards
+    name them relative to it: run MBDyn there). ``nodes``: more FEM node ids to make
+    structural nodes (loads, contact), each on the first body whose file lists it.
+    ``damping``: each modal element's, as :func:`main_input` takes it.
+    """
+    folder = Path(folder)
+    names = _fem_names(description, folder)
+    outlines = [fem_outline(folder / name) for name in names]
+    shared = _cut_nodes(description)
+    where = [{v: i for i, v in enumerate(o["nodes"])} for o in outlines]
+    owners = {n: owner for n, (owner, _) in shared.items()}
+    for node in (int(v) for v in nodes):
+        if node not in owners:
+            k = next((k for k, w in enumerate(where) if str(node) in w), None)
+            if k is None:
+                raise InputError(Problem(f"FEM node {node} is in no body's .fem node list",
+                                         str(folder), entity=f"node {node}"))
+            owners[node] = k
+    labels = {node: i + 1 for i, node in enumerate(owners)}
+    per_body: list[dict] = [{} for _ in names]
+    lines = [_node_card(labels[n], _fem_xyz(outlines[k], where[k], n, names[k]), n, k)
+             for n, k in owners.items()]
+    ties = []
+    for node, (owner, tied) in shared.items():
+        for k, comps in tied.items():
+            x = _fem_xyz(outlines[k], where[k], node, names[k])
+            if not np.allclose(x, _fem_xyz(outlines[owner], where[owner], node, names[owner]),
+                               rtol=0, atol=1e-9 * max(1.0, float(np.abs(x).max()))):
+                raise InputError(Problem(f"cut node {node} is not at the same place in "
+                                         f"{names[owner]} and {names[k]}", str(folder),
+                                         entity=f"node {node}"))
+            if comps == set(COMPONENTS):
+                per_body[k][node] = labels[node]
+                continue
+            copy = len(owners) + len(ties) + 1
+            per_body[k][node] = copy
+            lines.append(_node_card(copy, x, node, k))
+            ties.append(_total_joint(len(names) + len(ties) + 1, labels[node], copy, comps))
+    for node, k in owners.items():
+        per_body[k][node] = labels[node]
+    modal = [main_input(folder / name, label=k + 1, interface=per_body[k], damping=damping,
+                        file_name=name).elements for k, name in enumerate(names)]
+    return ChainCards("\n".join(lines) + "\n", "".join(modal + ties), len(lines),
+                      len(modal) + len(ties), labels, tuple(per_body))
+
+
+def _fem_names(description: dict, folder: Path) -> list[str]:
+    """Each body's ``.fem`` file name from the description."""
+    bodies = description.get("bodies") if isinstance(description, dict) else None
+    if not isinstance(bodies, list) or not bodies:
+        raise InputError(Problem("no bodies listed", str(folder / "chain.json"),
+                                 field="bodies"))
+    names = []
+    for k, body in enumerate(bodies):
+        name = (body.get("files") or {}).get("mbdyn") if isinstance(body, dict) else None
+        if not isinstance(name, str) or not name:
+            raise InputError(Problem("no MBDyn .fem file listed (files.mbdyn): write the "
+                                     "chain with its MBDyn files", str(folder / "chain.json"),
+                                     field="bodies", entity=f"body {k}"))
+        names.append(name)
+    return names
+
+
+def _cut_nodes(description: dict) -> dict:
+    """``{node id: (first body holding it, {other body: set of components joined})}``
+    from the description's joints; every other body is tied to the first."""
+    joined: dict = {}
+    for j in description.get("joints") or []:
+        a, b = sorted(int(v) for v in j["bodies"])
+        for entry in j["nodes"]:
+            joined.setdefault(int(entry["node"]), {})[(a, b)] = set(entry["components"])
+    out = {}
+    for node, pairs in sorted(joined.items()):
+        owner = min(a for a, _ in pairs)
+        tied = {b: comps for (a, b), comps in sorted(pairs.items()) if a == owner}
+        for (_, b), comps in sorted(pairs.items()):
+            tied.setdefault(b, comps)  # a body sharing it with others but not the first
+        out[node] = (owner, tied)
+    return out
+
+
+def _fem_xyz(outline: dict, where: dict, node: int, name: str) -> np.ndarray:
+    if str(node) not in where:
+        raise InputError(Problem(f"FEM node {node} is not in the file's node list (record "
+                                 "group 2)", name, entity=f"node {node}"))
+    return outline["xyz"][where[str(node)]]
+
+
+def _node_card(label: int, x, node: int, body: int) -> str:
+    return (f"structural: {label}, static, {_numbers(x)}, eye, null, null;  "
+            f"# FEM node {node}, body {body + 1}")
+
+
+def _total_joint(label: int, node_1: int, node_2: int, components) -> str:
+    """A ``total joint`` of two coincident nodes holding the components given, in the
+    global axes (the nodes' orientation is the identity)."""
+    act = ["active" if c in components else "inactive" for c in COMPONENTS]
+    return (f"joint: {label}, total joint,\n    {node_1}, position, reference, node, null,\n"
+            f"    {node_2}, position, reference, other node, null,\n"
+            f"    position constraint, {', '.join(act[:3])}, null,\n"
+            f"    orientation constraint, {', '.join(act[3:])}, null;\n")
+
+
+def chain_main_input(description: dict, folder: str | Path, *, loads=None,
+                     eigenanalysis: bool = False, damping="from file",
+                     final_time: float | None = None, time_step: float = 1e-3,
+                     ramp_time: float = 1.0, title: str = "") -> str:
+    """A complete MBDyn main input of the chain (:func:`chain_cards`): an initial-value
+    problem from t = 0 to ``final_time`` [s] (default one ``time_step``).
+
+    ``loads``: ``{FEM node id: (fx, fy, fz)}`` [N], each on a structural node at that
+    node, ramped from zero at t = 0 to its value at ``ramp_time`` [s] (a load there at
+    the initial time does not converge, see :func:`main_input`); for a static
+    deflection give the modes ``damping=1.0`` (critical) and run several ramp times.
+    ``eigenanalysis``: MBDyn's eigenanalysis at t = 0 (LAPACK; dense, so a chain of a few
+    thousand coordinates at most), all eigenvalues in the ``.out`` file to 16 digits."""
+    loads = {} if loads is None else dict(loads)
+    forces = {}
+    for node, f in loads.items():
+        f = np.asarray(f, float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)) or not np.any(f):
+            raise InputError(f"load at node {node}: expected three finite numbers [N], "
+                             "not all zero")
+        forces[int(node)] = f
+    for what, v in (("time step", time_step), ("ramp time", ramp_time),
+                    ("final time", time_step if final_time is None else final_time)):
+        if not (np.isfinite(v) and v > 0):
+            raise InputError(f"{what} {v}: expected a positive number of seconds")
+    cards = chain_cards(description, folder, nodes=list(forces), damping=damping)
+    force_cards = "".join(
+        f"force: {k + 1}, absolute, {cards.labels[node]}, position, null,\n"
+        f"    {_numbers(f / np.linalg.norm(f))}, ramp, {_numbers(np.linalg.norm(f) / ramp_time)},"
+        f" 0., {_numbers(ramp_time)}, 0.;  # FEM node {node} [N]\n"
+        for k, (node, f) in enumerate(forces.items()))
+    eig = ("    eigenanalysis: 0., use lapack, results output precision, 16;\n"
+           if eigenanalysis else "")
+    head = " ".join(str(title or description.get("model") or "chain").split())[:200]
+    return f"""# MBDyn main input: {head}, {len(cards.bodies)} reduced bodies joined at their cut
+# nodes, written by catenary-toolkit {__version__}; SI units (m, kg, s, N); run MBDyn in this folder
+begin: data; problem: initial value; end: data;
+begin: initial value;
+    initial time: 0.; final time: {_numbers(time_step if final_time is None else final_time)};
+    time step: {_numbers(time_step)};
+    max iterations: 20; tolerance: 1.e-6;
+    linear solver: umfpack;
+{eig}end: initial value;
+begin: control data;
+    structural nodes: {cards.structural_nodes}; joints: {cards.joints};
+{f"    forces: {len(forces)};{chr(10)}" if forces else ""}    output precision: 16;
+    default orientation: orientation vector;
+end: control data;
+begin: nodes;
+{cards.nodes}end: nodes;
+begin: elements;
+{cards.elements}{force_cards}end: elements;
+"""
