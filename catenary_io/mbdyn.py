@@ -1,5 +1,6 @@
-"""MBDyn modal-element database (``.fem``) of a reduced catenary, its reader, and the
-main-input cards that put it into an MBDyn model (:func:`main_input`).
+"""MBDyn modal-element database (``.fem``) of a reduced catenary, its reader, the
+main-input cards that put it into an MBDyn model (:func:`main_input`), and those that join
+a chain of bodies (:func:`chain_cards`, :func:`chain_main_input`; ``chain.mbd``).
 
 The file is the FEM data file of MBDyn's ``modal`` joint, written for MBDyn 1.7.3 (the
 last release) and read as well by the development version. Sources: the input manual's
@@ -865,12 +866,26 @@ def chain_main_input(description: dict, folder: str | Path, *, loads=None,
         f"    {_numbers(f / np.linalg.norm(f))}, ramp, {_numbers(np.linalg.norm(f) / ramp_time)},"
         f" 0., {_numbers(ramp_time)}, 0.;  # FEM node {node} [N]\n"
         for k, (node, f) in enumerate(forces.items()))
+    head = " ".join(str(title or description.get("model") or "chain").split())[:200]
+    comment = (f"MBDyn main input: {head}, {len(cards.bodies)} reduced bodies joined at "
+               f"their cut\nnodes, written by catenary-toolkit {__version__}; SI units (m, "
+               "kg, s, N); run MBDyn in this folder")
+    return input_file(cards, forces=force_cards, final_time=final_time, time_step=time_step,
+                      eigenanalysis=eigenanalysis, comment=comment)
+
+
+def input_file(cards, *, final_time: float | None = None, time_step: float = 1e-3,
+               forces: str = "", eigenanalysis: bool = False, comment: str = "") -> str:
+    """A complete MBDyn main input around ``cards`` (:class:`MBDynCards` or
+    :class:`ChainCards`): an initial-value problem from t = 0 to ``final_time`` [s]
+    (default one ``time_step``), Newton to 1e-6 with UMFPACK, output to 16 digits, the
+    ``forces`` cards (text) after the elements and, with ``eigenanalysis``, MBDyn's
+    (LAPACK) at t = 0. ``comment``: lines put first as ``#`` comments."""
+    n_forces = len(re.findall(r"^\s*force:", forces, re.M))
     eig = ("    eigenanalysis: 0., use lapack, results output precision, 16;\n"
            if eigenanalysis else "")
-    head = " ".join(str(title or description.get("model") or "chain").split())[:200]
-    return f"""# MBDyn main input: {head}, {len(cards.bodies)} reduced bodies joined at their cut
-# nodes, written by catenary-toolkit {__version__}; SI units (m, kg, s, N); run MBDyn in this folder
-begin: data; problem: initial value; end: data;
+    lines = "".join(f"# {line}\n" for line in comment.splitlines())
+    return f"""{lines}begin: data; problem: initial value; end: data;
 begin: initial value;
     initial time: 0.; final time: {_numbers(time_step if final_time is None else final_time)};
     time step: {_numbers(time_step)};
@@ -879,11 +894,11 @@ begin: initial value;
 {eig}end: initial value;
 begin: control data;
     structural nodes: {cards.structural_nodes}; joints: {cards.joints};
-{f"    forces: {len(forces)};{chr(10)}" if forces else ""}    output precision: 16;
+{f"    forces: {n_forces};{chr(10)}" if n_forces else ""}    output precision: 16;
     default orientation: orientation vector;
 end: control data;
 begin: nodes;
 {cards.nodes}end: nodes;
 begin: elements;
-{cards.elements}{force_cards}end: elements;
+{cards.elements}{forces}end: elements;
 """

@@ -40,7 +40,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from catenary_io.errors import CatenaryError
-from catenary_io.mbdyn import main_input, read_mbdyn_fem, write_mbdyn_fem
+from catenary_io.mbdyn import input_file, main_input, read_mbdyn_fem, write_mbdyn_fem
 from solvers.assembly import prepare
 from solvers.modes import tangent_system
 from tests.fuzz import CASES, FUZZ, text_mutation
@@ -97,26 +97,8 @@ def mbdyn(folder: Path, name: str) -> subprocess.CompletedProcess:
 def run_mbdyn(folder: Path, name: str, cards, *, final_time: float, time_step: float,
               forces: str = "", eigen: bool = False) -> Run:
     """Write ``name.mbd`` around ``cards`` (a main_input result) and run MBDyn on it."""
-    n_forces = forces.count("force:")
-    eig = ("    eigenanalysis: 0., use lapack, results output precision, 16;\n"
-           if eigen else "")
-    text = f"""begin: data; problem: initial value; end: data;
-begin: initial value;
-    initial time: 0.; final time: {final_time}; time step: {time_step};
-    max iterations: 20; tolerance: 1.e-6;
-    linear solver: umfpack;
-{eig}end: initial value;
-begin: control data;
-    structural nodes: {cards.structural_nodes}; joints: {cards.joints};
-    {f"forces: {n_forces};" if n_forces else ""}
-    output precision: 16;
-    default orientation: orientation vector;
-end: control data;
-begin: nodes;
-{cards.nodes}end: nodes;
-begin: elements;
-{cards.elements}{forces}end: elements;
-"""
+    text = input_file(cards, final_time=final_time, time_step=time_step, forces=forces,
+                      eigenanalysis=eigen)
     (folder / f"{name}.mbd").write_text(text)
     done = mbdyn(folder, name)
     if eigen and "needs to configure --with-lapack" in done.stderr:
