@@ -219,6 +219,11 @@ def _open(path: Path):
         raise FormatError(Problem(f"not an HDF5 file ({_short(exc)})", str(path))) from None
 
 
+def open_file(path: str | Path):
+    """An HDF5 file of any layout, open for reading (damaged files raise FormatError)."""
+    return _open(Path(path))
+
+
 def file_format(path: str | Path) -> str:
     """The ``format`` attribute of an HDF5 file ('' when it has none)."""
     with _open(Path(path)) as f:

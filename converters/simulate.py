@@ -125,10 +125,11 @@ def run_cases(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
     scheduler the speeds share one engine and run here, one after the other: its set-up
     (the modes) is most of the cost and its compiled loop takes about a second a speed."""
     cases = [replace(settings, speed_kmh=float(v)) for v in speeds]
-    if settings.engine == "modal" and not scheduler and len(cases) > 1:
-        from solvers.dynamics import Integrator, ModalEngine
+    body = hasattr(line, "check_run")  # a reduced body or chain: its modes, once
+    if (settings.engine == "modal" or body) and not scheduler and len(cases) > 1:
+        from solvers.interaction import make_engine
 
-        engine = ModalEngine(line, Integrator(settings.dt, settings.alpha), settings.f_cut)
+        engine = make_engine(line, settings)
         return [_run_one(line, pans, c, engine) for c in cases]
     if scheduler:
         try:
@@ -194,7 +195,7 @@ def stats_table(stats: list[ContactStatistics]) -> list[str]:
 def run_line(result: InteractionResult) -> str:
     """One line on what a run cost: steps, model size, wall time against simulated time."""
     i = result.info
-    size = f"{i['dof']} {'modes' if i['engine'] == 'modal' else 'DOF'}"
+    size = f"{i['dof']} {'DOF' if i['engine'] == 'full' else 'modes'}"
     return (f"{result.settings.speed_kmh:g} km/h: {i['steps']} steps of {i['dt'] * 1e3:g} ms, "
             f"{size}, {i['wall_s']:.1f} s wall for {i['simulated_s']:.2f} s simulated")
 

@@ -249,6 +249,18 @@ def _static_start(engine, contacts, xs, totals, line):
                            "slack droppers did not settle in 50 iterations")
 
 
+def make_engine(line, s: InteractionSettings):
+    """The engine ``s.engine`` names for ``line``. On a reduced body or chain
+    (:class:`solvers.body_engine.BodyLine`) 'full' integrates every mode of the body and
+    'modal' those below ``s.f_cut`` plus the others' residual flexibility."""
+    integ = Integrator(s.dt, s.alpha)
+    if hasattr(line, "check_run"):
+        from solvers.body_engine import BodyEngine
+
+        return BodyEngine(line, integ, s.f_cut if s.engine == "modal" else None)
+    return FullEngine(line, integ) if s.engine == "full" else ModalEngine(line, integ, s.f_cut)
+
+
 def simulate(line: LinearLine, pans: list[Pan], settings: InteractionSettings, *,
              engine=None, progress=None) -> InteractionResult:
     """Run ``pans`` along ``line``. ``engine``: a prepared engine to reuse (same dt/alpha).
@@ -267,9 +279,10 @@ def _simulate(line, pans, settings, engine, progress) -> InteractionResult:
         raise InputError("no pantograph to run")
     integ = Integrator(s.dt, s.alpha)
     t_setup = time.perf_counter()
+    if hasattr(line, "check_run"):  # a reduced body or chain: what it cannot represent
+        line.check_run(s.dt, s.start, s.end, s.analysis)
     if engine is None:
-        engine = (FullEngine(line, integ) if s.engine == "full"
-                  else ModalEngine(line, integ, s.f_cut))
+        engine = make_engine(line, s)
     setup = time.perf_counter() - t_setup
     v = s.speed_kmh * KMH
     behind = np.array([p.behind for p in pans], float)
@@ -380,7 +393,7 @@ def _compiled_steps(engine, integ, line, contacts, positions, T, s, pan_sys, tot
     slack = np.zeros(len(line.N0), np.bool_)
     pans = (Mp, Cp, Kp, Pinv, np.asarray(totals, float), np.asarray(H, float))
     tail = (*state, q, qv, qa, Lprev, slack, F, Y, NC, W, U)
-    modal = engine.kind == "modal"
+    modal = engine.kind != "full"  # the modal loop: the line's modes, or a body's
     if modal:
         head = (engine.lam, engine.keff, engine.phi, engine.PhiD, engine.Gdd)
         obs = np.ascontiguousarray(engine.phi[spos])
@@ -436,8 +449,8 @@ def _result(s, engine, T, X, F, Y, NC, W, U, pans, totals, line, analysis, n_don
     info = {"engine": engine.kind, "dof": int(engine.n), "steps": int(n_done),
             "dt": s.dt, "alpha": s.alpha, "setup_s": setup, "wall_s": wall,
             "simulated_s": float(T[n_done]),
-            "modes": int(engine.n) if engine.kind == "modal" else None,
-            "f_cut": engine.f_cut if engine.kind == "modal" else None,
+            "modes": int(engine.n) if engine.kind != "full" else None,
+            "f_cut": engine.f_cut if engine.kind != "full" else None,
             "rayleigh": list(line.rayleigh)}
     return InteractionResult(s, engine.kind, T[:k].copy(), traces, line.support_x.copy(),
                              line.support_names, U[:k].copy(), analysis, info, complete)
