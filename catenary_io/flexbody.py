@@ -19,6 +19,8 @@ arrays are gzip-compressed, so any HDF5 tool reads them. Layout, format
     /tensions              (g,)       [N] tensions the body was reduced at
     /fixed_interface_hz    (q,)       fixed-interface natural frequencies
     /checks                attrs: the checks computed with the reduction
+    /track                 (optional) the line as a pantograph sees it: contact wires,
+                           droppers, steady arms, damping (catenary_io/track.py)
 
 Version 2 adds, for a body regulated over a tension range (optional group)::
 
@@ -53,8 +55,10 @@ ARRAYS = ("free_dofs", "interface_dofs", "basis", "M", "K", "K_E", "K_G", "tensi
 DROPPER_ARRAYS = ("C", "EA", "k_given", "L0", "length", "N", "axis")
 
 
-def write_body(path: str | Path, body, model_name: str = "") -> Path:
-    """Write a :class:`solvers.reduction.ReducedBody` (atomically)."""
+def write_body(path: str | Path, body, model_name: str = "", track=None) -> Path:
+    """Write a :class:`solvers.reduction.ReducedBody` (atomically), with the line's
+    :class:`catenary_io.track.Track` as ``/track`` when given (what a pantograph run on
+    the body needs besides its matrices)."""
     import h5py
 
     from catenary_io.h5layout import BODY, put
@@ -81,6 +85,10 @@ def write_body(path: str | Path, body, model_name: str = "") -> Path:
         g = f.create_group("checks")
         for k, v in body.checks.items():
             g.attrs[k] = v
+        if track is not None:
+            from catenary_io.track import write_track
+
+            write_track(f, track)
     return Path(path)
 
 

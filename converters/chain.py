@@ -2,7 +2,8 @@
 within the cap, with their consumers' files and the chain's checks.
 
 The chain is a folder (:mod:`catenary_io.chain_file`): ``chain.json``, a body file per
-body and, where asked, each body's SID_FEM and MBDyn ``.fem`` and the MBDyn main-input
+body, ``track.h5`` (the line as a pantograph sees it, :mod:`catenary_io.track`) and,
+where asked, each body's SID_FEM and MBDyn ``.fem`` and the MBDyn main-input
 fragment that joins them. The checks (the joined chain against the full model: frequencies
 paired by MAC, static deflection at the contact wire's survey points, mass) are stored in
 ``chain.json`` and in every body's file.
@@ -17,10 +18,29 @@ import numpy as np
 from catenary_io.errors import InputError
 from catenary_io.model import Model
 from converters.reduce import DEFAULT_ROLES, damping_checks, equilibrium, write_consumers
+from converters.simulate import TRACK_FILE
 
 #: survey-point roles on the contact wire that get attachment vectors by default: every
 #: point a pantograph passes that holds something (the static check is at these points)
 CHAIN_ATTACHMENT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
+
+
+def interaction_attachment(model: Model, roles=CHAIN_ATTACHMENT_ROLES) -> np.ndarray:
+    """Node ids for attachment vectors that make a body fit for a pantograph run: the
+    contact wire's survey points with ``roles`` and both ends of every dropper. Without
+    the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318 at
+    250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
+    20 % above the full engine's with the contact-wire points alone, 4 % with both ends."""
+    pts = model.points
+    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
+    return np.unique(pts.node[(cw & np.isin(pts.role, list(roles))) | (pts.role == "dropper")])
+
+
+def _contact_points(model: Model, nodes: np.ndarray) -> np.ndarray:
+    """Those of ``nodes`` (ids) on a contact wire (where the static check loads it)."""
+    pts = model.points
+    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
+    return np.intersect1d(nodes, pts.node[cw])
 
 
 def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
@@ -41,8 +61,8 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
     model, static = equilibrium(model, static)
     pts = model.points
     interface = np.unique(pts.node[np.isin(pts.role, list(roles))])
-    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-    attach = np.unique(pts.node[cw & np.isin(pts.role, list(attachment_roles))])
+    attach = interaction_attachment(model, attachment_roles) if len(attachment_roles) \
+        else np.zeros(0, np.int64)
     if len(attachment_roles) and not len(attach):
         raise InputError(f"no contact-wire survey points with roles "
                          f"{', '.join(attachment_roles)} for attachment vectors")
@@ -55,7 +75,8 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
         full = (full_modes if full_modes is not None
                 else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm))
         chain.checks.update({f"chain_{k}": v for k, v in chain_checks(
-            chain, model, asm, static, full, fmax, load_nodes=attach).items()})
+            chain, model, asm, static, full, fmax, load_nodes=_contact_points(
+                model, attach)).items()})
         first = full.frequencies[full.frequencies > 0]
     else:
         first, _ = chain_modes(chain, fmax)
@@ -81,7 +102,18 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
                             title=f"{model.name} body {k + 1}")
         files[k] = names
     write_chain(folder, chain, model.name, files)
+    write_line_track(folder / TRACK_FILE, model, static)
     return chain
+
+
+def write_line_track(path: Path, model: Model, static) -> Path:
+    """The line's track (what a pantograph run on its body or chain needs: contact wires,
+    droppers, steady arms, damping) into ``path``."""
+    from catenary_io.track import save_track
+    from solvers.body_engine import track_of
+    from solvers.dynamics import linearise
+
+    return save_track(path, track_of(linearise(model, static)))
 
 
 def chain_summary(chain) -> str:

@@ -200,11 +200,47 @@ def run_line(result: InteractionResult) -> str:
             f"{size}, {i['wall_s']:.1f} s wall for {i['simulated_s']:.2f} s simulated")
 
 
+def load_body(path: Path):
+    """A reduced body file (with its ``/track``) or a chain folder (``chain.json`` and
+    ``track.h5``) as the :class:`solvers.body_engine.BodyLine` a pantograph runs on."""
+    from catenary_io.track import read_track
+    from solvers.body_engine import body_line
+
+    if path.is_dir():
+        from catenary_io.chain_file import read_chain
+
+        chain = read_chain(path)
+        return body_line(chain, read_track(path / TRACK_FILE), name=str(path))
+    from catenary_io.flexbody import read_body
+
+    return body_line(read_body(path), read_track(path), name=str(path))
+
+
+TRACK_FILE = "track.h5"  # beside a chain's chain.json
+
+
+def is_body(catenary: str) -> bool:
+    """Whether ``catenary`` names a reduced body file or a chain folder."""
+    from catenary_io.hdf5 import file_format
+
+    p = Path(catenary)
+    if p.is_dir():
+        return (p / "chain.json").is_file()
+    return p.suffix.lower() in (".h5", ".hdf5") and p.is_file() and \
+        file_format(p) == "catenary-flexbody"
+
+
 def load_line(catenary: str, *, element_length: float | None = None) -> LinearLine:
-    """The linearised line of ``catenary`` (a file or preset name); ``element_length``
-    remeshes a preset."""
+    """The linearised line of ``catenary`` (a file or preset name; a body file or a chain
+    folder: the body it holds, see :func:`load_body`); ``element_length`` remeshes a
+    preset."""
     from catenary_io.formats import read_model
 
+    if is_body(catenary):
+        if element_length:
+            raise InputError(Problem("a reduced body has its mesh", str(catenary),
+                                     field="--element-length"))
+        return load_body(Path(catenary))
     if element_length:
         from catenary_io.design import generate
         from catenary_io.mesh import build_model

@@ -44,7 +44,8 @@ from solvers.dynamics import ContactWire, Integrator, LinearLine, ModalEngine
 
 log = logging.getLogger(__name__)
 STEPS_PER_PERIOD = 20  # HHT's period error at 20 steps a period is about 0.4 %
-DENSE_LIMIT = 4000  # reduced size up to which the body's modes come from a dense solve
+DENSE_LIMIT = 12000  # reduced size up to which the modes come from one dense solve (a
+# chain of 8 000 coordinates: about a minute; beyond, sparse shift-invert by parts)
 
 
 def track_of(line: LinearLine) -> Track:
