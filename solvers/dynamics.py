@@ -45,7 +45,7 @@ from catenary_io.errors import InputError, SolverError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers import tension_beam as tb
-from solvers.assembly import _element_dofs, _frames, _scatter, internal_force, prepare
+from solvers.assembly import element_dofs, element_frames, internal_force, prepare, scatter
 from solvers.modes import eigen_by_parts, rcm_band
 from solvers.tension_beam import KH_MIN, shape_functions
 
@@ -253,7 +253,7 @@ def _exact_bending(model, asm, u, N, elements):
     use = k * h >= tb.KH_MIN
     dk = np.where(use[:, None, None], tb.stiffness(h, EI, Ne) - tb.cubic_stiffness(h, EI, Ne),
                   0.0)
-    R = _frames(d)
+    R = element_frames(d)
     e2, e3 = R[:, 1], R[:, 2]
     # local (w_a, phi_a, w_b, phi_b) from the 12 end DOF: w = e3 . u, phi = -e2 . r
     T = np.zeros((len(elements), 4, 12))
@@ -262,7 +262,7 @@ def _exact_bending(model, asm, u, N, elements):
     T[:, 2, 6:9] = e3
     T[:, 3, 9:12] = -e2
     mats = np.einsum("mai,mab,mbj->mij", T, dk, T)
-    dK = _scatter(_element_dofs(ends), mats, asm.n)
+    dK = scatter(element_dofs(ends), mats, asm.n)
     where = np.full(len(model.elements), -1)
     where[elements] = np.arange(len(elements))
     g = tb.green(h, EI, Ne)
