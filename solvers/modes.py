@@ -104,7 +104,7 @@ class Shifts:
     off-diagonal pivoting (the same no-pivoting rule, so the same counts)."""
 
     def __init__(self, K: sp.spmatrix, M: sp.spmatrix):
-        from solvers.banded import ShiftedBand
+        from solvers.banded import ShiftedBand  # numba (about 1 s to import): on first use
 
         self.K, self.M = K, M
         band = ShiftedBand(K, M)
