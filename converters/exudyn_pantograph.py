@@ -1,0 +1,324 @@
+"""The pantograph running on a reduced body in Exudyn (issue #20).
+
+The same run as :func:`solvers.interaction.simulate` on a :class:`solvers.body_engine.BodyLine`,
+with Exudyn's own time integration (generalized-alpha) and Exudyn items:
+
+* the body in its normal modes, ``q = Psi eta`` (``Psi`` mass-normalised, from the reduced
+  eigenproblem): one ``NodeGenericODE2`` of an ``ObjectGenericODE2`` with ``M = I``,
+  ``K = Lambda`` and ``D = a I + b Lambda`` (the body's Rayleigh damping), all diagonal, so
+  Exudyn's sparse system stays diagonal for the body;
+* each pantograph as its lumped chain: a ``Node1D`` and ``ObjectMass1D`` per mass, an
+  ``ObjectConnectorCoordinateSpringDamper`` per stiffness/damping (the last one to the roof,
+  a ground coordinate) and the static plus aerodynamic force as a ``LoadCoordinate`` on the
+  head; coordinates are deviations from the pantograph's static state, as in our engine;
+* the contact and the slack droppers: one ``ObjectGenericODE2`` over the body's node and the
+  heads, without matrices, whose ``forceUserFunction`` applies the penalty contact
+  ``F = k_c max(g, 0)``, ``g = y_head - z_s(x) - phi(x)^T eta``, of every strip on every
+  contact wire above it (the weights ``phi(x) = w(x)^T (O Psi)_e`` move with the contact
+  point: the full engine's exact tensioned-beam shape functions on the element under it,
+  ``k_c`` in series with the element's local compliance) and the slack droppers'
+  correction ``min(N, 0) Phi_D`` with ``N = N0 + k_d Phi_D eta``.
+
+Jacobian: the contact object's ``jacobianUserFunction`` gives the heads' own contact
+stiffness only. Its coupling to the body (a dense rank-one block ``k_c phi phi^T`` that
+would fill Exudyn's sparse factor with ``r^2`` entries every step) is left to Exudyn's
+modified Newton iterations: at ``dt = 0.5 ms`` the body's dynamic compliance at the contact
+times ``k_c`` is about 0.003 and a dropper's about 0.01 (EN 50318), so each iteration gains
+two to three digits and the Jacobian of the (linear, diagonal) body is factored once.
+
+Start: the static equilibrium of our engine (:func:`solvers.interaction._static_start`: the
+line under the pantographs' static forces, slack droppers included), the pantographs at
+their static state. Records (contact force, head height, contacts in touch, the wire's
+uplift under the contact and at the steady arms) are taken at every step by a pre-step user
+function, into the same :class:`solvers.interaction.InteractionResult` our engines return,
+so :func:`solvers.statistics.statistics` gives the EN 50318 quantities with the same filter
+and analysis section.
+
+Numerical damping: Exudyn's generalized-alpha with the spectral radius of our HHT
+``alpha`` (``rho_inf = (1 + alpha) / (1 - alpha)``, 0.905 at the default -0.05).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from catenary_io.errors import InputError, SolverError
+from solvers.body_engine import BodyEngine, BodyLine
+from solvers.dynamics import Integrator
+from solvers.interaction import (
+    KMH,
+    InteractionResult,
+    InteractionSettings,
+    Pan,
+    PanTrace,
+    _Contacts,
+    _static_start,
+    analysis_section,
+    span_bounds,
+)
+
+log = logging.getLogger(__name__)
+
+
+def _exudyn():
+    try:
+        import exudyn as exu
+        from exudyn import itemInterface as items
+    except ImportError:
+        raise InputError("Exudyn is not installed (pip install exudyn)") from None
+    return exu, items
+
+
+def _run_extent(line, pans: list[Pan], s: InteractionSettings) -> tuple[float, int, np.ndarray]:
+    """``(lead0, n_steps, behind)``: where the leading pantograph starts [m], the number of
+    steps and each pantograph's distance behind the leading one, as our engine runs them."""
+    behind = np.array([p.behind for p in pans], float)
+    if np.any(behind < 0):
+        raise InputError("a pantograph's distance behind the leading one must not be negative")
+    bounds = span_bounds(line)
+    x_lo, x_hi = bounds[0], bounds[-1]
+    strip = max(abs(o) for p in pans for o, _ in p.pantograph.strip_points())
+    lead0 = max((s.start if s.start is not None else x_lo) + behind.max(),
+                x_lo + behind.max() + strip)
+    rear_end = min(s.end if s.end is not None else x_hi - behind.max(),
+                   x_hi - strip - behind.max())
+    travel = rear_end - (lead0 - behind.max())
+    if not travel > 0:
+        raise InputError(f"the line ({x_lo:.1f} to {x_hi:.1f} m) is too short for pantographs "
+                         f"{behind.max():.1f} m apart")
+    return float(lead0), int(math.ceil(travel / (s.speed_kmh * KMH) / s.dt)), behind
+
+
+class _ContactForces:
+    """The contact object's user functions over ``[eta (r), heads (n_p)]``."""
+
+    def __init__(self, engine: BodyEngine, contacts: _Contacts, positions, H, line, dt):
+        self.engine, self.contacts, self.positions = engine, contacts, positions
+        self.H = np.asarray(H, float)
+        self.r, self.n_p = engine.n, len(H)
+        self.N0, self.kd = np.asarray(line.N0, float), np.asarray(line.k_dropper, float)
+        self.dt = float(dt)
+        self._geo: dict = {}
+
+    def geometry(self, t: float):
+        """``(P (c, r), zs, kc, owner)`` of the contacts over the wire at the step nearest
+        ``t`` (the solver's step end and the recorder's step start share it)."""
+        n = int(round(t / self.dt))
+        if n not in self._geo:
+            valid, dof, w, zs, kc, owner = (a[0] for a in self.contacts.slots(
+                self.positions(n * self.dt)[:, None]))
+            P = np.einsum("ca,car->cr", w[valid], self.engine.phi[dof[valid]])
+            if len(self._geo) > 2:
+                self._geo.pop(min(self._geo))
+            self._geo[n] = (P, zs[valid], kc[valid], owner[valid])
+        return self._geo[n]
+
+    def contact(self, t: float, q: np.ndarray):
+        """Contact forces ``lam (c,)`` [N] and their geometry at ``t`` for coordinates ``q``."""
+        P, zs, kc, owner = self.geometry(t)
+        eta, y = q[:self.r], q[self.r:]
+        gap = self.H[owner] + y[owner] - zs - P @ eta
+        return kc * np.maximum(gap, 0.0), P, zs, kc, owner
+
+    def force(self, mbs, t, item, q, q_t):  # Exudyn's forceUserFunction
+        q = np.asarray(q)
+        lam, P, _, _, owner = self.contact(t, q)
+        f = np.zeros(self.r + self.n_p)
+        f[:self.r] = lam @ P
+        f[self.r:] = -np.bincount(owner, lam, minlength=self.n_p)
+        if len(self.N0):
+            N = self.N0 + self.kd * (self.engine.PhiD @ q[:self.r])
+            f[:self.r] += np.minimum(N, 0.0) @ self.engine.PhiD
+        return f
+
+    def jacobian(self, mbs, t, item, q, q_t, f_ode2, f_ode2_t):  # jacobianUserFunction
+        lam, _, _, kc, owner = self.contact(t, np.asarray(q))
+        k_head = np.bincount(owner, np.where(lam > 0, kc, 0.0), minlength=self.n_p)
+        rows = [[self.r + p, self.r + p, f_ode2 * k] for p, k in enumerate(k_head) if k > 0]
+        return _sparse(self.r + self.n_p, rows)
+
+
+def _sparse(n: int, triplets):
+    exu, _ = _exudyn()
+    c = exu.MatrixContainer()
+    c.SetWithSparseMatrix(np.array(triplets, float).reshape(-1, 3), n, n, useDenseMatrix=False)
+    return c
+
+
+def _diagonal(values: np.ndarray):
+    n = len(values)
+    return _sparse(n, np.stack([np.arange(n), np.arange(n), values], axis=1))
+
+
+def _add_body(mbs, items, engine: BodyEngine, eta0: np.ndarray, rayleigh) -> int:
+    """The body in its modes: ``eta'' + (a + b Lambda) eta' + Lambda eta = f``; its node."""
+    a, b = rayleigh
+    lam = engine.lam
+    zero = [0.0] * engine.n
+    node = mbs.AddNode(items.NodeGenericODE2(
+        referenceCoordinates=zero, initialCoordinates=list(eta0), initialCoordinates_t=zero,
+        numberOfODE2Coordinates=engine.n))
+    mbs.AddObject(items.ObjectGenericODE2(
+        nodeNumbers=[node], massMatrix=_diagonal(np.ones(engine.n)),
+        stiffnessMatrix=_diagonal(lam), dampingMatrix=_diagonal(a + b * lam),
+        forceVector=zero))
+    return node
+
+
+def _add_pantograph(mbs, items, pan: Pan, total: float) -> list[int]:
+    """The lumped chain to the roof (coordinates from the static state); its nodes, head
+    first. ``total`` [N]: static plus aerodynamic force on the head."""
+    p = pan.pantograph
+    ground = mbs.AddNode(items.NodePointGround(referenceCoordinates=[0.0, 0.0, 0.0]))
+    roof = mbs.AddMarker(items.MarkerNodeCoordinate(nodeNumber=ground, coordinate=0))
+    nodes, markers = [], []
+    for m in p.masses:
+        n = mbs.AddNode(items.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0],
+                                     initialVelocities=[0.0]))
+        mbs.AddObject(items.ObjectMass1D(physicsMass=float(m), nodeNumber=n))
+        nodes.append(n)
+        markers.append(mbs.AddMarker(items.MarkerNodeCoordinate(nodeNumber=n, coordinate=0)))
+    below = markers[1:] + [roof]  # element i joins mass i and i + 1, the last the roof
+    for upper, lower, k, c in zip(markers, below, p.stiffness, p.damping, strict=True):
+        mbs.AddObject(items.ObjectConnectorCoordinateSpringDamper(
+            markerNumbers=[lower, upper], stiffness=float(k), damping=float(c)))
+    mbs.AddLoad(items.LoadCoordinate(markerNumber=markers[0], load=float(total)))
+    return nodes
+
+
+def _settings(exu, s: InteractionSettings, n_steps: int):
+    """Exudyn's generalized-alpha at our fixed step, no solution file, quiet."""
+    sim = exu.SimulationSettings()
+    ti = sim.timeIntegration
+    ti.numberOfSteps = n_steps
+    ti.endTime = n_steps * s.dt
+    ti.automaticStepSize = False
+    ti.verboseMode = 0
+    ti.generalizedAlpha.spectralRadius = (1 + s.alpha) / (1 - s.alpha)
+    ti.generalizedAlpha.computeInitialAccelerations = True
+    ti.newton.useModifiedNewton = True
+    ti.newton.relativeTolerance = 1e-10
+    ti.newton.absoluteTolerance = 1e-12
+    # the body is diagonal: a sparse factor (Exudyn's default is its dense LU)
+    sim.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    sim.solution.file.write = False
+    sim.solution.file.writeInitialValues = False
+    sim.show.statistics = False
+    sim.show.computationTime = False
+    return sim
+
+
+class _Recorder:
+    """The post-step user function: the records of each step's new state."""
+
+    def __init__(self, forces: _ContactForces, nodes, T, spos, progress):
+        self.forces, self.nodes, self.T, self.progress = forces, nodes, T, progress
+        n_p, k = forces.n_p, len(T)
+        self.F, self.Y = np.zeros((n_p, k)), np.zeros((n_p, k))
+        self.NC, self.W = np.zeros((n_p, k), np.int8), np.full((n_p, k), np.nan)
+        self.phiS = forces.engine.phi[spos]
+        self.U = np.zeros((k, len(spos)))
+        self.done = -1
+        self._index = None
+
+    def state(self, mbs) -> np.ndarray:
+        """``[eta, heads]`` from Exudyn's current ODE2 coordinates."""
+        if self._index is None:
+            first = [mbs.GetNodeODE2Index(n) for n in self.nodes]
+            self._index = np.concatenate([np.arange(first[0], first[0] + self.forces.r),
+                                          np.array(first[1:], int)])
+        return np.asarray(mbs.systemData.GetODE2Coordinates())[self._index]
+
+    def record(self, mbs, t: float, q: np.ndarray | None = None) -> None:
+        """Records of step ``t / dt`` from Exudyn's state (or ``q = [eta, heads]``)."""
+        n = int(round(t / (self.T[1] - self.T[0])))
+        if n >= len(self.T) or n <= self.done:
+            return
+        q = self.state(mbs) if q is None else q
+        f = self.forces
+        lam, _, zs, kc, owner = f.contact(self.T[n], q)
+        y = f.H + q[f.r:]
+        on = lam > 0
+        self.F[:, n] = np.bincount(owner, lam, minlength=f.n_p)
+        self.Y[:, n] = y
+        self.NC[:, n] = np.bincount(owner, on, minlength=f.n_p)
+        up = np.bincount(owner, np.where(on, y[owner] - lam / kc - zs, 0.0), minlength=f.n_p)
+        self.W[:, n] = np.where(self.NC[:, n] > 0, up / np.maximum(self.NC[:, n], 1), np.nan)
+        self.U[n] = self.phiS @ q[:f.r]
+        self.done = n
+        if self.progress and n % 2000 == 0:
+            self.progress(n / (len(self.T) - 1))
+
+    def post_step(self, mbs, t):  # Exudyn's PostStepUserFunction: t is the step's end
+        self.record(mbs, t)
+        return True
+
+
+def run_pantograph_exudyn(line: BodyLine, pans: list[Pan], settings: InteractionSettings,
+                          *, progress=None) -> InteractionResult:
+    """Run ``pans`` along the reduced body or chain ``line`` in Exudyn (module docstring).
+
+    Same inputs and result as :func:`solvers.interaction.simulate` (``settings.engine`` and
+    ``f_cut`` do not apply: every mode of the body is integrated). ``progress(fraction)`` is
+    called now and then. ``result.info['wall_s']``: Exudyn's time integration [s]."""
+    exu, items = _exudyn()
+    s = settings
+    if not pans:
+        raise InputError("no pantograph to run")
+    line.check_run(s.dt, s.start, s.end, s.analysis)
+    t_setup = time.perf_counter()
+    engine = BodyEngine(line, Integrator(s.dt, s.alpha))
+    lead0, n_steps, behind = _run_extent(line, pans, s)
+    analysis = analysis_section(line, s)
+    v = s.speed_kmh * KMH
+
+    def positions(t):
+        return lead0 + v * t - behind
+
+    contacts = _Contacts(line, engine, pans, s)
+    totals = np.array([p.pantograph.static_force + p.pantograph.aero_force(s.speed_kmh)
+                       for p in pans])
+    eta0, H, _, _ = _static_start(engine, contacts, positions(0.0), totals, line)
+
+    mbs = exu.SystemContainer().AddSystem()
+    body = _add_body(mbs, items, engine, eta0, line.rayleigh)
+    heads = [_add_pantograph(mbs, items, p, f)[0] for p, f in zip(pans, totals, strict=True)]
+    forces = _ContactForces(engine, contacts, positions, H, line, s.dt)
+    mbs.AddObject(items.ObjectGenericODE2(nodeNumbers=[body, *heads],
+                                          forceUserFunction=forces.force,
+                                          jacobianUserFunction=forces.jacobian))
+    T = np.arange(n_steps + 1) * s.dt
+    rec = _Recorder(forces, [body, *heads], T, engine.to_z(line.support_dofs), progress)
+    rec.record(mbs, 0.0, np.concatenate([eta0, np.zeros(len(pans))]))
+    mbs.SetPostStepUserFunction(rec.post_step)
+    mbs.Assemble()
+    setup = time.perf_counter() - t_setup
+    t0 = time.perf_counter()
+    with threadpool_limits(limits=1):  # small products: threads only lose time
+        ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
+    wall = time.perf_counter() - t0
+    rec.record(mbs, mbs.systemData.GetTime())
+    if not ok or rec.done < n_steps:
+        raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "
+                          f"{n_steps} (t = {T[max(rec.done, 0)]:.4f} s)")
+    log.info("exudyn: %d steps of %d body modes in %.1f s (setup %.1f s)", n_steps, engine.n,
+             wall, setup)
+    return _result(s, engine, T, rec, pans, totals, line, analysis, setup, wall, positions)
+
+
+def _result(s, engine, T, rec, pans, totals, line, analysis, setup, wall, positions):
+    X = positions(T[:, None]).T
+    traces = [PanTrace(p.name, p.behind, X[i].copy(), rec.F[i].copy(), rec.Y[i].copy(),
+                       rec.NC[i].copy(), float(totals[i]), rec.W[i].copy())
+              for i, p in enumerate(pans)]
+    info = {"engine": "exudyn", "dof": int(engine.n), "steps": len(T) - 1, "dt": s.dt,
+            "alpha": s.alpha, "spectral_radius": (1 + s.alpha) / (1 - s.alpha),
+            "setup_s": setup, "wall_s": wall, "simulated_s": float(T[-1]),
+            "modes": int(engine.n), "f_cut": None, "rayleigh": list(line.rayleigh)}
+    return InteractionResult(s, "exudyn", T, traces, line.support_x.copy(),
+                             line.support_names, rec.U, analysis, info, True)
