@@ -3,6 +3,10 @@ sources leave open ([U] in catenary_io/presets.py). A study, not a calibration: 
 toolkit's own run (``catenary en50318``) keeps the documented inputs.
 
     python examples/en50318_sensitivity.py            # about 3 minutes on 2 cores
+    python examples/en50318_sensitivity.py --small    # 4 spans of 1 m elements, 250 km/h
+
+``--small`` runs the same cases on a short, coarse line at one speed (what the tests run):
+its statistics are not the reference case's.
 """
 
 from __future__ import annotations
@@ -31,8 +35,8 @@ def _masses(model, kind, factor):
                                             m.label[keep]))
 
 
-def cases():
-    base = en50318().with_changes(element_length=ELEMENT_LENGTH)
+def cases(n_spans: int = 10, element_length: float = ELEMENT_LENGTH):
+    base = en50318(n_spans).with_changes(element_length=element_length)
     model = build_model(generate(base))
     yield "documented inputs", model, {}
     yield "no dropper clamp masses", _masses(model, "dropper_clamp", 0.0), {}
@@ -44,18 +48,20 @@ def cases():
     yield "damping ratio 0.01", model, {"damping_ratio": 0.01}
 
 
-def main() -> int:
+def main(argv: list[str]) -> int:
+    small = "--small" in argv
     pan = Pan(read_pantograph("en50318"))
-    s = InteractionSettings(speed_kmh=250, run_in=4, run_out=4)
+    s = InteractionSettings(speed_kmh=250, run_in=1 if small else 4, run_out=1 if small else 4)
+    speeds = [250.0] if small else [250.0, 300.0]
     keys = ("mean", "std", "stat_max", "stat_min", "max", "min", "uplift_mm", "loss_percent")
     print(f"{'case':<34}{'km/h':>5} " + " ".join(f"{k:>9}" for k in keys) + "  inside")
-    for name, model, opts in cases():
+    for name, model, opts in cases(4, 1.0) if small else cases():
         line = prepare_line(model, damping_ratio=opts.get("damping_ratio"))
         if "damping_band" in opts:
             from solvers.dynamics import rayleigh_coefficients
 
             line = replace(line, rayleigh=rayleigh_coefficients(0.005, *opts["damping_band"]))
-        for _, stats in run_cases(line, [pan], s, [250.0, 300.0]):
+        for _, stats in run_cases(line, [pan], s, speeds):
             st = stats[0]
             rows = en50318_check(st)
             print(f"{name:<34}{st.speed_kmh:5.0f} " + " ".join(
@@ -65,4 +71,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))
