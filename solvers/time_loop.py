@@ -109,89 +109,18 @@ def _active_sets(valid, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, slack, iters, l
     nd = N0.size
     act = np.zeros(C, np.bool_)
     S = np.zeros(nd, np.bool_)
-    nc = 0
-    n_slack = 0
-    for i in range(C):
-        act[i] = valid[i] and gap0[i] > 0.0
-        if valid[i]:
-            nc += 1
-        lamc[i] = 0.0
-    for d in range(nd):
-        mu[d] = 0.0
-        S[d] = slack[d] or (N0[d] + kd[d] * sd[d] < 0.0)
-        if S[d]:
-            n_slack += 1
-    if nc == 1 and n_slack == 0:
-        # the usual step: one contact in touch, every dropper taut
-        for i in range(C):
-            if act[i]:
-                l1 = gap0[i] / (Acc[i, i] + 1.0 / kc[i])
-                ok = True
-                for d in range(nd):
-                    if N0[d] + kd[d] * (sd[d] + c1 * l1 * Gcd[i, d]) < 0.0:
-                        ok = False
-                        break
-                if ok:
-                    lamc[i] = l1
-                    slack[:] = S
-                    return True
+    nc, n_slack = _initial_sets(valid, gap0, N0, kd, sd, slack, act, S, lamc, mu)
+    if nc == 1 and n_slack == 0 and _single_contact(act, kc, gap0, Acc, Gcd, sd, N0, kd, c1,
+                                                    lamc):
+        slack[:] = S
+        return True
     gap = np.zeros(C)
     new_act = np.zeros(C, np.bool_)
     new_S = np.zeros(nd, np.bool_)
     for _ in range(iters):
-        A = np.where(act)[0]
-        Sx = np.where(S)[0]
-        na, ns = A.size, Sx.size
-        mat = np.zeros((na + ns, na + ns))
-        rhs = np.zeros(na + ns)
-        for a in range(na):
-            for b in range(na):
-                mat[a, b] = Acc[A[a], A[b]]
-            mat[a, a] += 1.0 / kc[A[a]]
-            rhs[a] = gap0[A[a]]
-            for b in range(ns):
-                mat[a, na + b] = c1 * Gcd[A[a], Sx[b]]
-                mat[na + b, a] = c1 * Gcd[A[a], Sx[b]]
-        for a in range(ns):
-            for b in range(ns):
-                mat[na + a, na + b] = c1 * Gdd[Sx[a], Sx[b]]
-            mat[na + a, na + a] -= 1.0 / kd[Sx[a]]
-            rhs[na + a] = -(N0[Sx[a]] / kd[Sx[a]] + sd[Sx[a]])
-        sol = np.linalg.solve(mat, rhs) if na + ns else np.zeros(0)
-        for i in range(C):
-            lamc[i] = 0.0
-        for a in range(na):
-            lamc[A[a]] = sol[a]
-        for d in range(nd):
-            mu[d] = 0.0
-        for b in range(ns):
-            mu[Sx[b]] = sol[na + b]
-        for i in range(C):
-            if not valid[i]:
-                new_act[i] = False
-                continue
-            g = gap0[i]
-            for j in range(C):
-                if valid[j]:
-                    g -= Acc[i, j] * lamc[j]
-            for b in range(ns):
-                g -= c1 * Gcd[i, Sx[b]] * mu[Sx[b]]
-            gap[i] = g
-            new_act[i] = g > 0.0
-        for d in range(nd):
-            v = sd[d]
-            for i in range(C):
-                if valid[i]:
-                    v += c1 * Gcd[i, d] * lamc[i]
-            for b in range(ns):
-                v += c1 * Gdd[d, Sx[b]] * mu[Sx[b]]
-            new_S[d] = N0[d] + kd[d] * v < 0.0
-        same = True
-        for i in range(C):
-            same = same and new_act[i] == act[i]
-        for d in range(nd):
-            same = same and new_S[d] == S[d]
-        if same:
+        Sx = _solve_sets(act, S, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, lamc, mu)
+        if _next_sets(valid, act, S, gap0, Acc, Gcd, Gdd, sd, N0, kd, c1, lamc, mu, Sx, gap,
+                      new_act, new_S):
             for i in range(C):
                 lamc[i] = kc[i] * max(gap[i], 0.0) if act[i] else 0.0
             slack[:] = S
@@ -199,6 +128,115 @@ def _active_sets(valid, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, slack, iters, l
         act[:] = new_act
         S[:] = new_S
     return False
+
+
+@njit(cache=True)
+def _initial_sets(valid, gap0, N0, kd, sd, slack, act, S, lamc, mu):
+    """The first guess, into ``act`` and ``S``: in touch where the gap without contact
+    force is closed, slack where the dropper was or goes slack without them; ``lamc`` and
+    ``mu`` zeroed. Returns the numbers of valid contacts and of slack droppers."""
+    nc = 0
+    n_slack = 0
+    for i in range(valid.size):
+        act[i] = valid[i] and gap0[i] > 0.0
+        if valid[i]:
+            nc += 1
+        lamc[i] = 0.0
+    for d in range(N0.size):
+        mu[d] = 0.0
+        S[d] = slack[d] or (N0[d] + kd[d] * sd[d] < 0.0)
+        if S[d]:
+            n_slack += 1
+    return nc, n_slack
+
+
+@njit(cache=True)
+def _single_contact(act, kc, gap0, Acc, Gcd, sd, N0, kd, c1, lamc):
+    """The usual step: one contact in touch, every dropper taut. Its force into ``lamc``
+    and True when no dropper goes slack under it."""
+    for i in range(act.size):
+        if act[i]:
+            l1 = gap0[i] / (Acc[i, i] + 1.0 / kc[i])
+            ok = True
+            for d in range(N0.size):
+                if N0[d] + kd[d] * (sd[d] + c1 * l1 * Gcd[i, d]) < 0.0:
+                    ok = False
+                    break
+            if ok:
+                lamc[i] = l1
+                return True
+    return False
+
+
+@njit(cache=True)
+def _solve_sets(act, S, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, lamc, mu):
+    """Contact forces ``lamc`` and dropper corrections ``mu`` with the contacts ``act``
+    in touch and the droppers ``S`` slack (one linear system). Returns the slack ones'
+    indices."""
+    A = np.where(act)[0]
+    Sx = np.where(S)[0]
+    na, ns = A.size, Sx.size
+    mat = np.zeros((na + ns, na + ns))
+    rhs = np.zeros(na + ns)
+    for a in range(na):
+        for b in range(na):
+            mat[a, b] = Acc[A[a], A[b]]
+        mat[a, a] += 1.0 / kc[A[a]]
+        rhs[a] = gap0[A[a]]
+        for b in range(ns):
+            mat[a, na + b] = c1 * Gcd[A[a], Sx[b]]
+            mat[na + b, a] = c1 * Gcd[A[a], Sx[b]]
+    for a in range(ns):
+        for b in range(ns):
+            mat[na + a, na + b] = c1 * Gdd[Sx[a], Sx[b]]
+        mat[na + a, na + a] -= 1.0 / kd[Sx[a]]
+        rhs[na + a] = -(N0[Sx[a]] / kd[Sx[a]] + sd[Sx[a]])
+    sol = np.linalg.solve(mat, rhs) if na + ns else np.zeros(0)
+    for i in range(act.size):
+        lamc[i] = 0.0
+    for a in range(na):
+        lamc[A[a]] = sol[a]
+    for d in range(S.size):
+        mu[d] = 0.0
+    for b in range(ns):
+        mu[Sx[b]] = sol[na + b]
+    return Sx
+
+
+@njit(cache=True)
+def _next_sets(valid, act, S, gap0, Acc, Gcd, Gdd, sd, N0, kd, c1, lamc, mu, Sx, gap,
+               new_act, new_S):
+    """The sets that the forces ``lamc``, ``mu`` imply (the gaps into ``gap``, the sets
+    into ``new_act`` and ``new_S``); True when they are ``act`` and ``S`` again."""
+    C = valid.size
+    nd = N0.size
+    ns = Sx.size
+    for i in range(C):
+        if not valid[i]:
+            new_act[i] = False
+            continue
+        g = gap0[i]
+        for j in range(C):
+            if valid[j]:
+                g -= Acc[i, j] * lamc[j]
+        for b in range(ns):
+            g -= c1 * Gcd[i, Sx[b]] * mu[Sx[b]]
+        gap[i] = g
+        new_act[i] = g > 0.0
+    for d in range(nd):
+        v = sd[d]
+        for i in range(C):
+            if valid[i]:
+                v += c1 * Gcd[i, d] * lamc[i]
+        for b in range(ns):
+            v += c1 * Gdd[d, Sx[b]] * mu[Sx[b]]
+        new_S[d] = N0[d] + kd[d] * v < 0.0
+    same = True
+    for i in range(C):
+        same = same and new_act[i] == act[i]
+    for d in range(nd):
+        same = same and new_S[d] == S[d]
+    return same
 
 
 @njit(cache=True)
