@@ -43,6 +43,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -63,6 +64,7 @@ from solvers.interaction import (
 )
 
 log = logging.getLogger(__name__)
+BLOCK_STEPS = 500  # contact slots located at once
 
 
 def _exudyn():
@@ -104,14 +106,18 @@ class _ContactForces:
         self.N0, self.kd = np.asarray(line.N0, float), np.asarray(line.k_dropper, float)
         self.dt = float(dt)
         self._geo: dict = {}
+        self._block = (-BLOCK_STEPS, ())
 
     def geometry(self, t: float):
         """``(P (c, r), zs, kc, owner)`` of the contacts over the wire at the step nearest
-        ``t`` (the solver's step end and the recorder's step start share it)."""
+        ``t`` (the solver's step end and the recorder share it); the slots are located a
+        block of steps at a time, as our engine does."""
         n = int(round(t / self.dt))
         if n not in self._geo:
-            valid, dof, w, zs, kc, owner = (a[0] for a in self.contacts.slots(
-                self.positions(n * self.dt)[:, None]))
+            if not self._block[0] <= n < self._block[0] + BLOCK_STEPS:
+                steps = n + np.arange(BLOCK_STEPS)
+                self._block = (n, self.contacts.slots(self.positions(steps[:, None] * self.dt).T))
+            valid, dof, w, zs, kc, owner = (a[n - self._block[0]] for a in self._block[1])
             P = np.einsum("ca,car->cr", w[valid], self.engine.phi[dof[valid]])
             if len(self._geo) > 2:
                 self._geo.pop(min(self._geo))
@@ -180,7 +186,7 @@ def _add_pantograph(mbs, items, pan: Pan, total: float) -> list[int]:
     for m in p.masses:
         n = mbs.AddNode(items.Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0],
                                      initialVelocities=[0.0]))
-        mbs.AddObject(items.ObjectMass1D(physicsMass=float(m), nodeNumber=n))
+        mbs.AddObject(items.ObjectMass1D(mass=float(m), nodeNumber=n))
         nodes.append(n)
         markers.append(mbs.AddMarker(items.MarkerNodeCoordinate(nodeNumber=n, coordinate=0)))
     below = markers[1:] + [roof]  # element i joins mass i and i + 1, the last the roof
@@ -202,8 +208,7 @@ def _settings(exu, s: InteractionSettings, n_steps: int):
     ti.generalizedAlpha.spectralRadius = (1 + s.alpha) / (1 - s.alpha)
     ti.generalizedAlpha.computeInitialAccelerations = True
     ti.newton.useModifiedNewton = True
-    ti.newton.relativeTolerance = 1e-10
-    ti.newton.absoluteTolerance = 1e-12
+    ti.newton.relativeTolerance = 1e-8  # tighter changes the forces by < 1e-5 N
     # the body is diagonal: a sparse factor (Exudyn's default is its dense LU)
     sim.linearSolver.solverType = exu.LinearSolverType.EigenSparse
     sim.solution.file.write = False
@@ -259,22 +264,31 @@ class _Recorder:
         return True
 
 
-def run_pantograph_exudyn(line: BodyLine, pans: list[Pan], settings: InteractionSettings,
-                          *, progress=None) -> InteractionResult:
-    """Run ``pans`` along the reduced body or chain ``line`` in Exudyn (module docstring).
+def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
+                          settings: InteractionSettings, *, progress=None) -> InteractionResult:
+    """Run ``pans`` along the reduced body or chain ``line`` (or the body file or chain
+    folder it names, as ``catenary reduce`` writes them) in Exudyn (module docstring).
 
     Same inputs and result as :func:`solvers.interaction.simulate` (``settings.engine`` and
     ``f_cut`` do not apply: every mode of the body is integrated). ``progress(fraction)`` is
     called now and then. ``result.info['wall_s']``: Exudyn's time integration [s]."""
     exu, items = _exudyn()
+    if isinstance(line, str | Path):
+        from converters.simulate import load_line
+
+        line = load_line(str(line))
+    if not isinstance(line, BodyLine):
+        raise InputError("Exudyn runs the pantograph on a reduced body or chain (a body file, "
+                         "a chain folder or a BodyLine): reduce the line first (catenary "
+                         "reduce)")
     s = settings
     if not pans:
         raise InputError("no pantograph to run")
     line.check_run(s.dt, s.start, s.end, s.analysis)
-    t_setup = time.perf_counter()
-    engine = BodyEngine(line, Integrator(s.dt, s.alpha))
     lead0, n_steps, behind = _run_extent(line, pans, s)
     analysis = analysis_section(line, s)
+    t_setup = time.perf_counter()
+    engine = BodyEngine(line, Integrator(s.dt, s.alpha))
     v = s.speed_kmh * KMH
 
     def positions(t):

@@ -1,0 +1,94 @@
+"""The EN 50318 pantograph on the line's reduced body, in Exudyn and in our engines (#20).
+
+The line is reduced to a Craig-Bampton body (fixed-interface modes to 2.5 x 20 Hz, the
+supports' vertical DOF as interface, attachment vectors at the contact wire's support
+points and at both ends of every dropper), and the same run is made three times: our
+full engine on the whole line, our engine on the body, and Exudyn on the body
+(:func:`converters.exudyn_pantograph.run_pantograph_exudyn`). Each row gives the EN 50318
+statistics, their difference from the full engine [%] and the wall time of the time
+integration [s].
+
+    python examples/exudyn_pantograph.py            # 10 spans of 0.25 m elements, 250 and 300 km/h
+    python examples/exudyn_pantograph.py --small    # 4 spans of 1 m elements, 250 km/h
+
+``--small`` is what the tests run: its statistics are not the reference case's.
+Needs Exudyn (``pip install exudyn``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from catenary_io.design import generate
+from catenary_io.mesh import build_model
+from catenary_io.pantograph import read_pantograph
+from catenary_io.presets import en50318
+from converters.chain import interaction_attachment
+from converters.en50318 import ELEMENT_LENGTH, SPEEDS
+from converters.exudyn_pantograph import run_pantograph_exudyn
+from solvers.body_engine import body_line, track_of
+from solvers.dynamics import linearise
+from solvers.formfinding import form_find
+from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.reduction import craig_bampton, interface_dofs
+from solvers.statistics import statistics
+
+F_MAX = 2.5 * 20.0  # [Hz] fixed-interface modes kept
+KEYS = ("mean", "std", "max", "min", "uplift_mm")
+
+
+def line_and_body(n_spans: int, element_length: float):
+    """The linearised line and its body with the track (:class:`BodyLine`)."""
+    ff = form_find(build_model(generate(en50318(n_spans).with_changes(
+        element_length=element_length))))
+    model, static = ff.model, ff.static
+    pts = model.points
+    supports = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
+    body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), F_MAX,
+                         attachment=interface_dofs(model, interaction_attachment(model), (2,)))
+    line = linearise(model, static)
+    return line, body_line(body, track_of(line))
+
+
+def compare(line, body, speeds, spans_out: int):
+    """Yields ``(engine, result)``: full, body and Exudyn at each speed, as they finish."""
+    pan = [Pan(read_pantograph("en50318"))]
+    for v in speeds:
+        s = InteractionSettings(speed_kmh=v, run_in=spans_out, run_out=spans_out)
+        yield "full", simulate(line, pan, s)
+        yield "body", simulate(body, pan, s)
+        yield "exudyn", run_pantograph_exudyn(body, pan, s)
+
+
+def row(name: str, result, ref=None) -> str:
+    """One line of the table: the statistics, their difference from ``ref`` [%], the wall
+    time of the time integration [s]."""
+    st = statistics(result, 0)
+    text = f"{name:<8}{st.speed_kmh:5.0f} " + " ".join(f"{getattr(st, k):8.2f}" for k in KEYS)
+    diffs = [f"{100 * (getattr(st, k) / getattr(ref, k) - 1):+7.2f}" if ref else f"{'':>7}"
+             for k in KEYS]
+    return text + "  " + " ".join(diffs) + f" {result.info['wall_s']:8.1f}"
+
+
+def main(argv: list[str]) -> int:
+    small = "--small" in argv
+    n_spans, element_length = (4, 1.0) if small else (10, ELEMENT_LENGTH)
+    t0 = time.perf_counter()
+    line, body = line_and_body(n_spans, element_length)
+    print(f"EN 50318, {n_spans} spans of {element_length:g} m elements: {line.n} DOF, body "
+          f"of {body.n} coordinates (modes to {F_MAX:g} Hz + attachment vectors), "
+          f"{time.perf_counter() - t0:.0f} s to build", flush=True)
+    print(f"{'engine':<8}{'km/h':>5} " + " ".join(f"{k:>8}" for k in KEYS) + "  "
+          + " ".join(f"{'d' + k[:5]:>7}" for k in KEYS) + f" {'wall_s':>8}")
+    ref = None
+    for name, result in compare(line, body, (250.0,) if small else SPEEDS, 1 if small else 4):
+        ref = statistics(result, 0) if name == "full" else ref
+        print(row(name, result, None if name == "full" else ref), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

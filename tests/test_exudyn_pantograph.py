@@ -1,0 +1,104 @@
+"""The pantograph on a reduced body in Exudyn (converters/exudyn_pantograph.py) against our
+engines: the body engine integrates the same equations with its own compiled HHT loop,
+the full engine the whole line; a short EN 50318 line (4 spans, 1 m elements) through the
+example script's own functions (examples/exudyn_pantograph.py --small)."""
+
+import importlib.util
+import sys
+
+import numpy as np
+import pytest
+
+from catenary_io.errors import InputError
+from catenary_io.pantograph import read_pantograph
+from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.statistics import statistics
+from tests.conftest import EXAMPLES
+
+pytest.importorskip("exudyn")
+
+from converters.exudyn_pantograph import run_pantograph_exudyn  # noqa: E402
+
+QUANTITIES = ("mean", "std", "max", "min", "uplift_mm")
+
+
+def _example():
+    spec = importlib.util.spec_from_file_location("exudyn_example",
+                                                  EXAMPLES / "exudyn_pantograph.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def example():
+    return _example()
+
+
+@pytest.fixture(scope="module")
+def short(example):
+    """(line, body line) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz."""
+    return example.line_and_body(4, 1.0)
+
+
+def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tmp_path,
+                                                              monkeypatch):
+    """The example at its small size: Exudyn's statistics within 0.3 % of our body
+    engine's (the same equations, another integrator: Exudyn's generalized-alpha at the
+    spectral radius of our HHT alpha) and within 5 % of the full engine on the whole
+    line (1 m elements: the body engine itself is 4 % off there in the minimum); the force
+    histories within 1 N of the body engine's; no solution file written."""
+    monkeypatch.chdir(tmp_path)
+    line, body = short
+    runs = dict(example.compare(line, body, (250.0,), 1))
+    assert list(tmp_path.iterdir()) == []
+    full, ours, exu = (statistics(runs[k], 0) for k in ("full", "body", "exudyn"))
+    for q in QUANTITIES:
+        assert getattr(exu, q) == pytest.approx(getattr(ours, q), rel=3e-3), q
+        assert getattr(exu, q) == pytest.approx(getattr(full, q), rel=0.05), q
+    assert exu.mean == pytest.approx(120.0, rel=0.05)  # EN 50318's static force
+    a, b = runs["body"], runs["exudyn"]
+    np.testing.assert_array_equal(b.t, a.t)
+    np.testing.assert_allclose(b.pans[0].force, a.pans[0].force, rtol=0, atol=1.0)
+    np.testing.assert_allclose(b.pans[0].head, a.pans[0].head, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(b.support_uplift, a.support_uplift, rtol=0, atol=1e-4)
+    assert b.engine == "exudyn" and b.info["dof"] == body.n and b.info["wall_s"] > 0
+    text = example.row("exudyn", b, full)
+    assert text.split()[:3] == ["exudyn", "250", f"{exu.mean:.2f}"]
+
+
+def test_two_pantographs_run_as_in_our_body_engine(short):
+    """Two pantographs 60 m apart on the body (the trailing one loses contact now and
+    then): each one's contact force within 1 N of our body engine's at every step, and
+    the same steps out of contact."""
+    line, body = short
+    pan = read_pantograph("en50318")
+    pans = [Pan(pan, 0.0, "leading"), Pan(pan, 60.0, "trailing")]
+    s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1, end=120.0)
+    ours, exu = simulate(body, pans, s), run_pantograph_exudyn(body, pans, s)
+    for i in range(2):
+        assert exu.pans[i].name == ours.pans[i].name
+        np.testing.assert_allclose(exu.pans[i].force, ours.pans[i].force, rtol=0, atol=1.0)
+        lost = ours.pans[i].contacts == 0
+        assert np.mean(lost != (exu.pans[i].contacts == 0)) < 1e-3
+    assert (ours.pans[1].contacts == 0).any()
+
+
+def test_what_exudyn_cannot_run_is_refused_before_it_starts(short, monkeypatch):
+    line, body = short
+    pan = [Pan(read_pantograph("en50318"))]
+    s = InteractionSettings(speed_kmh=250)
+    with pytest.raises(InputError, match="no pantograph"):
+        run_pantograph_exudyn(body, [], s)
+    with pytest.raises(InputError, match="reduced body or chain"):
+        run_pantograph_exudyn(line, pan, s)
+    with pytest.raises(InputError, match="too coarse for the body's highest"):
+        run_pantograph_exudyn(body, pan, InteractionSettings(speed_kmh=250, dt=0.01))
+    lo, _ = body.extent
+    with pytest.raises(InputError, match="outside the body's contact wires"):
+        run_pantograph_exudyn(body, pan, InteractionSettings(speed_kmh=250, start=lo - 50))
+    with pytest.raises(InputError, match="too short for pantographs"):
+        run_pantograph_exudyn(body, [*pan, Pan(pan[0].pantograph, 500.0)], s)
+    monkeypatch.setitem(sys.modules, "exudyn", None)
+    with pytest.raises(InputError, match="pip install exudyn"):
+        run_pantograph_exudyn(body, pan, s)
