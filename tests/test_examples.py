@@ -59,6 +59,19 @@ def _number(text: str, label: str) -> float:
     return float(m.group(1))
 
 
+def test_readme_quick_start_is_the_quickstart_script():
+    """The README's Python quick start shows examples/quickstart.py below its docstring."""
+    import ast
+
+    text = (EXAMPLES / "quickstart.py").read_text()
+    code = "".join(text.splitlines(True)[ast.parse(text).body[0].end_lineno:]).lstrip("\n")
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    quick = [b for b in blocks if "from solvers.formfinding import form_find" in b]
+    if not quick:
+        pytest.skip("README.md has no Python quick start block yet")
+    assert quick == [code]
+
+
 def test_quickstart_modes_are_positive_ascending_and_below_a_strings(quickstart):
     """The prestressed line's first modes, in Hz: positive and ascending, and below the
     one-span string of both wires' tension and mass with fixed ends (Rayleigh: holding
