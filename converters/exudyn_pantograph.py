@@ -230,6 +230,7 @@ class _Recorder:
         self.U = np.zeros((k, len(spos)))
         self.done = -1
         self._index = None
+        self.slack_steps = self.slack_most = 0  # steps with a slack dropper, most at once
 
     def state(self, mbs) -> np.ndarray:
         """``[eta, heads]`` from Exudyn's current ODE2 coordinates."""
@@ -255,6 +256,10 @@ class _Recorder:
         up = np.bincount(owner, np.where(on, y[owner] - lam / kc - zs, 0.0), minlength=f.n_p)
         self.W[:, n] = np.where(self.NC[:, n] > 0, up / np.maximum(self.NC[:, n], 1), np.nan)
         self.U[n] = self.phiS @ q[:f.r]
+        if len(f.N0):
+            slack = int(np.sum(f.N0 + f.kd * (f.engine.PhiD @ q[:f.r]) < 0))
+            self.slack_steps += slack > 0
+            self.slack_most = max(self.slack_most, slack)
         self.done = n
         if self.progress and n % 2000 == 0:
             self.progress(n / (len(self.T) - 1))
@@ -313,8 +318,14 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     mbs.Assemble()
     setup = time.perf_counter() - t_setup
     t0 = time.perf_counter()
-    with threadpool_limits(limits=1):  # small products: threads only lose time
-        ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
+    quiet = exu.config.suppressWarnings
+    # Exudyn warns of the user functions' allocations every step: they are by design
+    exu.config.suppressWarnings = True
+    try:
+        with threadpool_limits(limits=1):  # small products: threads only lose time
+            ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
+    finally:
+        exu.config.suppressWarnings = quiet
     wall = time.perf_counter() - t0
     rec.record(mbs, mbs.systemData.GetTime())
     if not ok or rec.done < n_steps:
@@ -333,6 +344,7 @@ def _result(s, engine, T, rec, pans, totals, line, analysis, setup, wall, positi
     info = {"engine": "exudyn", "dof": int(engine.n), "steps": len(T) - 1, "dt": s.dt,
             "alpha": s.alpha, "spectral_radius": (1 + s.alpha) / (1 - s.alpha),
             "setup_s": setup, "wall_s": wall, "simulated_s": float(T[-1]),
-            "modes": int(engine.n), "f_cut": None, "rayleigh": list(line.rayleigh)}
+            "modes": int(engine.n), "f_cut": None, "rayleigh": list(line.rayleigh),
+            "slack_steps": rec.slack_steps, "slack_droppers_most": rec.slack_most}
     return InteractionResult(s, "exudyn", T, traces, line.support_x.copy(),
                              line.support_names, rec.U, analysis, info, True)
