@@ -19,21 +19,12 @@ from catenary_io.errors import InputError
 from catenary_io.model import Model
 from converters.reduce import DEFAULT_ROLES, damping_checks, equilibrium, write_consumers
 from converters.simulate import TRACK_FILE
+from solvers.body_engine import CONTACT_POINT_ROLES, interaction_attachment
 
-#: survey-point roles on the contact wire that get attachment vectors by default: every
-#: point a pantograph passes that holds something (the static check is at these points)
-CHAIN_ATTACHMENT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
-
-
-def interaction_attachment(model: Model, roles=CHAIN_ATTACHMENT_ROLES) -> np.ndarray:
-    """Node ids for attachment vectors that make a body fit for a pantograph run: the
-    contact wire's survey points with ``roles`` and both ends of every dropper. Without
-    the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318 at
-    250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
-    20 % above the full engine's with the contact-wire points alone, 4 % with both ends."""
-    pts = model.points
-    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-    return np.unique(pts.node[(cw & np.isin(pts.role, list(roles))) | (pts.role == "dropper")])
+#: the chain's attachment vectors by default (:func:`interaction_attachment`)
+CHAIN_ATTACHMENT_ROLES = CONTACT_POINT_ROLES
+__all__ = ["CHAIN_ATTACHMENT_ROLES", "interaction_attachment", "reduce_line_chain",
+           "chain_summary", "write_line_track"]
 
 
 def _contact_points(model: Model, nodes: np.ndarray) -> np.ndarray:

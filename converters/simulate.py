@@ -304,3 +304,20 @@ def sweep_text(outcome: Sweep) -> list[str]:
     if outcome.files:
         lines.append(f"wrote {len(outcome.files)} files to {outcome.files[0].parent}")
     return lines
+
+
+def nastran_track(deck: Path, preload: Path):
+    """The track of a line that lives in Nastran: the deck's grids, elements and wires
+    (:func:`catenary_io.bdf_read.read_deck`) at the SOL 106 equilibrium of ``preload`` (its
+    final displacements), linearised with the deck's own cubic beams, so a body reduced
+    from the same run's KGG/MGG (:func:`converters.reduce.reduce_nastran`) carries a
+    pantograph on exactly that model."""
+    from catenary_io.bdf_read import read_deck
+    from catenary_io.results import StaticResult
+    from converters.reduce import nastran_preload
+    from solvers.body_engine import track_of
+
+    model = read_deck(deck).model
+    u, _ = nastran_preload(Path(preload), model)
+    static = StaticResult(model.nodes.ids, u.reshape(1, -1, 6), np.ones(1))
+    return track_of(linearise(model, static, exact_contact_wire=False))

@@ -21,8 +21,7 @@ from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
 from catenary_io.presets import en50318
 from catenary_io.standards import en50318_check
-from converters.chain import interaction_attachment
-from solvers.body_engine import body_line, track_of
+from solvers.body_engine import body_line, interaction_attachment, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
 from solvers.interaction import InteractionSettings, Pan, simulate
@@ -51,12 +50,14 @@ print("first modes [Hz]:", " ".join(f"{f:.3f}" for f in modes.frequencies))
 print("wrote", write_deck(model, out / "line.bdf", "sol106"))
 
 # A Craig-Bampton body: the supports' and steady arms' vertical DOF as interface,
-# fixed-interface modes to 50 Hz, and attachment vectors where a pantograph loads the
-# line (contact-wire points, both ends of every dropper).
+# fixed-interface modes to 100 Hz, attachment vectors where a pantograph loads the line
+# (contact-wire points, both ends of every dropper) and the contact wire's exact
+# tensioned-beam bending, as the full engine has it.
 points = model.points
 supports = points.node[np.isin(points.role, ["support", "steady_arm"])]
-body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), f_max=50.0,
-                     attachment=interface_dofs(model, interaction_attachment(model), (2,)))
+body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), f_max=100.0,
+                     attachment=interface_dofs(model, interaction_attachment(model), (2,)),
+                     exact_contact_wire=True)
 print(f"body: {body.size} coordinates ({len(body.interface_dofs)} interface DOF) for "
       f"{len(body.free_dofs)} free DOF")
 

@@ -39,6 +39,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from catenary_io.errors import InputError, Problem, SolverError
+from catenary_io.model import Model
 from catenary_io.track import Track, WireTrack
 from solvers.dynamics import ContactWire, Integrator, LinearLine, ModalEngine
 
@@ -46,6 +47,22 @@ log = logging.getLogger(__name__)
 STEPS_PER_PERIOD = 20  # HHT's period error at 20 steps a period is about 0.4 %
 DENSE_LIMIT = 12000  # reduced size up to which the modes come from one dense solve (a
 # chain of 8 000 coordinates: about a minute; beyond, sparse shift-invert by parts)
+
+
+#: survey-point roles on the contact wire that get attachment vectors by default: every
+#: point a pantograph passes that holds something (the static checks load these points)
+CONTACT_POINT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
+
+
+def interaction_attachment(model: Model, roles=CONTACT_POINT_ROLES) -> np.ndarray:
+    """Node ids for attachment vectors that make a body fit for a pantograph run: the
+    contact wire's survey points with ``roles`` and both ends of every dropper. Without
+    the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318 at
+    250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
+    20 % above the full engine's with the contact-wire points alone, 4 % with both ends."""
+    pts = model.points
+    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
+    return np.unique(pts.node[(cw & np.isin(pts.role, list(roles))) | (pts.role == "dropper")])
 
 
 def track_of(line: LinearLine) -> Track:

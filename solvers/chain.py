@@ -326,15 +326,21 @@ def piece_model(model: Model, asm: Assembly, piece: Piece, owner: np.ndarray,
 def reduce_chain(model: Model, static: StaticResult, f_max: float, max_coordinates: int, *,
                  interface_nodes=(), attachment_nodes=(), mass: str = "mixed",
                  assembly: Assembly | None = None, cuts_at: str = "mid-span",
-                 progress=None) -> Chain:
+                 progress=None, exact_contact_wire: bool = False) -> Chain:
     """The line as a chain of Craig-Bampton bodies of at most ``max_coordinates`` each:
     fixed-interface modes below ``f_max`` [Hz]; interface: every free DOF at the cuts and
     the vertical DOF at ``interface_nodes`` (ids); attachment vectors for vertical loads
-    at ``attachment_nodes`` (ids). ``progress(k, n, body)`` after each body."""
+    at ``attachment_nodes`` (ids). ``progress(k, n, body)`` after each body.
+    ``exact_contact_wire``: the contact wires' bending by the exact tensioned-beam
+    element, as the interaction's line has it (see :func:`solvers.reduction.craig_bampton`)."""
+    from solvers.dynamics import contact_wire_bending
+
     t0 = time.perf_counter()
     asm = assembly or prepare(model, mass=mass)
     u = static.final.reshape(-1)
-    _, _, K = internal_force(asm, u, asm.unstressed)
+    N, _, K = internal_force(asm, u, asm.unstressed)
+    if exact_contact_wire:
+        K = K + contact_wire_bending(model, asm, u, N)
     K = K.tocsr()
     M = asm.M.tocsr()
     lam = (2 * np.pi * f_max) ** 2
@@ -356,7 +362,8 @@ def reduce_chain(model: Model, static: StaticResult, f_max: float, max_coordinat
         owner[p.nodes] = np.minimum(owner[p.nodes], k)
     bodies = []
     for k, p in enumerate(pieces):
-        bodies.append(_reduce_piece(model, asm, u, p, owner, k, lam, local, attach, mass))
+        bodies.append(_reduce_piece(model, asm, u, p, owner, k, lam, local, attach, mass,
+                                    exact_contact_wire))
         if bodies[-1].size > max_coordinates:  # the bound is rigorous: a bug if it is not
             raise RuntimeError(f"piece {k + 1}: {bodies[-1].size} coordinates over its "
                                f"bound {p.size_bound}")
@@ -376,11 +383,16 @@ def reduce_chain(model: Model, static: StaticResult, f_max: float, max_coordinat
     return chain
 
 
-def _reduce_piece(model, asm, u, piece: Piece, owner, index, lam, local, attach, mass):
+def _reduce_piece(model, asm, u, piece: Piece, owner, index, lam, local, attach, mass,
+                  exact=False):
+    from solvers.dynamics import contact_wire_bending
+
     sub = piece_model(model, asm, piece, owner, index)
     sasm = prepare(sub, mass=mass, planar=asm.dof.planar)
     u_s = u.reshape(-1, 6)[piece.nodes].reshape(-1)
     N, _, Ks = internal_force(sasm, u_s, sasm.unstressed)
+    if exact:
+        Ks = (Ks + contact_wire_bending(sub, sasm, u_s, N)).tocsr()
     # the piece's free DOF are the line's (cut nodes are held in ``sub`` for its check)
     gdof = (6 * piece.nodes[:, None] + np.arange(6)[None, :]).reshape(-1)
     free = np.where(~asm.dof.fixed[gdof])[0]

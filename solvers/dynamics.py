@@ -238,6 +238,16 @@ def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None
                           pts.node[sa[keep]]), 0], support_names=names)
 
 
+def contact_wire_bending(model: Model, asm, u: np.ndarray, N: np.ndarray) -> sp.csr_matrix:
+    """The change from the cubic to the exact tensioned-beam bending stiffness of the
+    contact wires (all DOF), the tangent the interaction's line uses: a reduction from
+    ``K + this`` gives a body of the same line the full engine runs."""
+    cw = np.where(model.element_roles == "contact_wire")[0]
+    if not len(cw):
+        return sp.csr_matrix((asm.n, asm.n))
+    return _exact_bending(model, asm, u, N, cw)[1].tocsr()
+
+
 def _exact_bending(model, asm, u, N, elements):
     """The exact tensioned-beam stiffness of ``elements`` in their vertical bending plane,
     as the change to the assembly's (cubic bending + string) stiffness, and the element

@@ -196,7 +196,7 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
                   *, mass: str = "mixed", assembly: Assembly | None = None,
                   attachment: np.ndarray | None = None, tension_scales=(),
                   scale_band: float | None = None, regulated: bool = False,
-                  samples=None) -> ReducedBody:
+                  samples=None, exact_contact_wire: bool = False) -> ReducedBody:
     """Reduce ``model`` prestressed at ``static``: interface DOF ``interface`` (global
     numbering), fixed-interface modes below ``f_max`` [Hz].
 
@@ -215,6 +215,13 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     to them and to each other; they make the body's static response to those loads exact
     (what a contact moving along the wire needs between the modes' reach).
 
+    ``exact_contact_wire``: the contact wires' vertical bending by the exact
+    tensioned-beam element, as the interaction's line has it (:func:`solvers.dynamics.
+    contact_wire_bending`), for a body a pantograph runs on: EN 50318 (0.25 m elements,
+    modes to 50 Hz) had its contact force's minimum 4.7 % above the full engine's with the
+    cubic elements, 2.5 % with the exact ones. The stored checks compare with the cubic
+    full model, so they read that difference as well.
+
     ``regulated``: with ``tension_scales``, the body follows the line *regulated* at other
     tensions (:func:`solvers.formfinding.regulated`: the sag and the dropper lengths
     change with the tension) instead of keeping the geometry at ``T``. On a sagging line
@@ -232,6 +239,10 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     asm = assembly or prepare(model, mass=mass)
     u = static.final.reshape(-1)
     N, _, K = internal_force(asm, u, asm.unstressed)
+    if exact_contact_wire:
+        from solvers.dynamics import contact_wire_bending
+
+        K = K + contact_wire_bending(model, asm, u, N)
     free = asm.dof.free
     Kf = K[free][:, free].tocsc()
     Mf = asm.M[free][:, free].tocsc()

@@ -72,3 +72,30 @@ def en50318_body(fmax: float = 20.0):
     body = craig_bampton(model, static, interface_dofs(model, np.append(sup, load_node), (2,)),
                          2.5 * fmax)
     return model, static, body, load_node
+
+
+def nastran_files(model, static, folder):
+    """What a Nastran user has for ``model`` at equilibrium ``static``: KGG assembled before
+    any load (the textbook elastic truss/beam matrix at the GRID geometry) and MGG, in
+    g-set order (grid id, six components) as OP4, the SOL 106 OP2 and the deck. Returns
+    ``(kgg.op4, sol106.op2, line.bdf)``."""
+    import numpy as np
+
+    from catenary_io.bdf import write_deck
+    from catenary_io.op2 import write_op2
+    from catenary_io.op4 import write_op4
+    from solvers.assembly import _two_node_matrix, prepare
+
+    asm = prepare(model)
+    d = asm.X[asm.ends[:, 1]] - asm.X[asm.ends[:, 0]]
+    L = np.linalg.norm(d, axis=1)
+    e = d / L[:, None]
+    k = np.where(np.isnan(asm.dropper_stiffness), asm.axial_rigidity / L, asm.dropper_stiffness)
+    K_el = (_two_node_matrix(asm, k[:, None, None] * e[:, :, None] * e[:, None, :])
+            + asm.K_bend + asm.K_spring).tocsr()
+    order = np.argsort(model.nodes.ids, kind="stable")
+    g = (6 * order[:, None] + np.arange(6)[None, :]).reshape(-1)  # g-set row -> our DOF
+    write_op4(folder / "kgg.op4", {"KGG": K_el[g][:, g], "MGG": asm.M[g][:, g]})
+    write_op2(folder / "sol106.op2", static)
+    return folder / "kgg.op4", folder / "sol106.op2", write_deck(model, folder / "line.bdf",
+                                                                  "sol106")

@@ -13,52 +13,60 @@ from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
 from catenary_io.presets import en50318
 from catenary_io.track import read_track
-from converters.chain import interaction_attachment
 from converters.simulate import load_line
-from solvers.body_engine import body_line, track_of
+from solvers.body_engine import body_line, interaction_attachment, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
 from solvers.interaction import InteractionSettings, Pan, simulate
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 from tests.conftest import run_cli
+from tests.lines import nastran_files
 
 QUANTITIES = ("mean", "std", "max", "min", "uplift_mm")
 
 
-def _line_and_body(design, f_max):
+def _supports(model):
+    pts = model.points
+    return np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
+
+
+def _line_and_body(design, f_max, exact=False):
     ff = form_find(build_model(generate(design)))
     model, static = ff.model, ff.static
-    pts = model.points
-    sup = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
-    body = craig_bampton(model, static, interface_dofs(model, sup, (2,)), f_max,
-                         attachment=interface_dofs(model, interaction_attachment(model), (2,)))
-    return model, linearise(model, static), body
+    body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)), f_max,
+                         attachment=interface_dofs(model, interaction_attachment(model), (2,)),
+                         exact_contact_wire=exact)
+    return model, static, linearise(model, static), body
 
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
     """EN 50318 in 5 spans of 1 m elements, its body to 50 Hz, and the body's file."""
-    model, line, body = _line_and_body(en50318(5).with_changes(element_length=1.0), 50.0)
+    model, _, line, body = _line_and_body(en50318(5).with_changes(element_length=1.0), 50.0)
     path = tmp_path_factory.mktemp("body") / "body.h5"
     write_body(path, body, model.name, track=track_of(line))
     return model, line, body, path
 
 
-def test_body_run_follows_the_full_engine_on_a_short_line(short):
-    """Same statistics within a few per cent on a 5-span line (1 m elements, so the full
-    engine's exact wire elements and the body's cubic ones differ most), and the body
-    file read back runs the same numbers as the body in memory."""
+def test_two_pantographs_on_a_body_follow_the_full_engine_on_a_short_line(short):
+    """Two pantographs 60 m apart: the same statistics for each within a few per cent
+    on a 5-span line (1 m elements, so the full engine's exact wire elements and the
+    body's cubic ones differ most), and the body file read back runs the same numbers
+    as the body in memory."""
     model, line, body, path = short
-    pan = [Pan(read_pantograph("en50318"))]
+    pan = read_pantograph("en50318")
+    pans = [Pan(pan, 0.0, "leading"), Pan(pan, 60.0, "trailing")]
     s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1)
-    full = statistics(simulate(line, pan, s), 0)
-    mem = simulate(body_line(body, track_of(line)), pan, s)
-    on_file = simulate(load_line(str(path)), pan, s)
-    np.testing.assert_allclose(on_file.pans[0].force, mem.pans[0].force, rtol=0, atol=1e-9)
-    st = statistics(mem, 0)
-    assert st.mean == pytest.approx(full.mean, rel=0.005)
-    assert st.std == pytest.approx(full.std, rel=0.08)
+    full = simulate(line, pans, s)
+    mem = simulate(body_line(body, track_of(line)), pans, s)
+    on_file = simulate(load_line(str(path)), pans, s)
+    for i in range(2):
+        np.testing.assert_allclose(on_file.pans[i].force, mem.pans[i].force, rtol=0,
+                                   atol=1e-9)
+        st, ref = statistics(mem, i), statistics(full, i)
+        assert st.mean == pytest.approx(ref.mean, rel=0.005)
+        assert st.std == pytest.approx(ref.std, rel=0.08)
     assert mem.info["engine"] == "body" and mem.info["dof"] == body.size
 
 
@@ -74,7 +82,7 @@ def test_what_a_body_cannot_represent_is_refused(short, tmp_path):
     with pytest.raises(InputError, match="outside the body's contact wires"):
         simulate(bl, pan, InteractionSettings(speed_kmh=250, analysis=(lo + 60, hi + 100)))
     # a track naming nodes the body does not hold (another line's)
-    other_model, other_line, _ = _line_and_body(en50318(6).with_changes(element_length=1.0),
+    _, _, other_line, _ = _line_and_body(en50318(6).with_changes(element_length=1.0),
                                                 10.0)
     with pytest.raises(InputError, match="holds no row for node"):
         body_line(body, track_of(other_line))
@@ -100,3 +108,52 @@ def test_a_damaged_track_is_refused_naming_the_dataset(short, tmp_path):
         f["track/droppers/k"] = -np.ones(len(f["track/droppers/N0"]))
     with pytest.raises(FormatError, match="droppers/k"):
         read_track(bad)
+
+
+def _stats(line, speeds, **settings):
+    pan = [Pan(read_pantograph("en50318"))]
+    return [statistics(simulate(line, pan, InteractionSettings(
+        speed_kmh=v, run_in=4, run_out=4, **settings)), 0) for v in speeds]
+
+
+def _within(stats, refs, rel):
+    for st, ref in zip(stats, refs, strict=True):
+        for q in QUANTITIES:
+            assert getattr(st, q) == pytest.approx(getattr(ref, q), rel=rel), (
+                st.speed_kmh, q, getattr(st, q), getattr(ref, q))
+
+
+def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tmp_path):
+    """The reference case at 250 and 300 km/h (0.25 m elements) on its Craig-Bampton body:
+    modes to 100 Hz (5 x the 20 Hz of the statistics), interface at supports and steady
+    arms, attachment vectors at the contact wire's points and both ends of every dropper,
+    the exact tensioned-beam bending of the contact wire (the full engine's). Every
+    EN 50318 quantity within 2 % of the full engine and of the modal engine (modes to
+    80 Hz + residual flexibility). Then the same line through Nastran-format files, KGG and
+    MGG (OP4, the elastic matrices of its cubic beams), the SOL 106 OP2 of its equilibrium
+    and its deck: the body reduced from them, with the track from the deck and the OP2,
+    within 2 % of the full engine on the same cubic-beam line."""
+    from converters.en50318 import SPEEDS, reference_model
+    from converters.reduce import reduce_nastran
+    from converters.simulate import nastran_track
+
+    ff = form_find(reference_model())
+    model, static = ff.model, ff.static
+    line = linearise(model, static)
+    full = _stats(line, SPEEDS)
+    modal = _stats(line, SPEEDS, engine="modal", f_cut=80.0)
+    attach = interaction_attachment(model)
+    body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)), 100.0,
+                         attachment=interface_dofs(model, attach, (2,)),
+                         exact_contact_wire=True)
+    on_body = _stats(body_line(body, track_of(line)), SPEEDS)
+    _within(on_body, full, 0.02)
+    _within(on_body, modal, 0.02)
+
+    kgg, op2, deck = nastran_files(model, static, tmp_path)
+    nas = reduce_nastran(kgg, deck, tmp_path / "nastran.h5",
+                         interface_grids=_supports(model), fmax=40.0, attachment_grids=attach,
+                         preload=op2)
+    track = nastran_track(deck, op2)
+    cubic = _stats(linearise(model, static, exact_contact_wire=False), SPEEDS)
+    _within(_stats(body_line(nas, track), SPEEDS), cubic, 0.02)

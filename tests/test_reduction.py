@@ -238,29 +238,16 @@ def test_reduction_from_nastran_elastic_kgg_and_its_sol106_preload(tmp_path):
     at the GRID geometry, built here as the textbook truss/beam matrix), MGG, and the
     SOL 106 OP2 with displacements and element forces. The differential stiffness from the
     OP2 makes the body the prestressed line's; without it the line is nearly a mechanism."""
-    from catenary_io.bdf import write_deck
     from catenary_io.design import generate
     from catenary_io.mesh import build_model
     from catenary_io.op2 import write_op2
-    from catenary_io.op4 import write_op4
     from catenary_io.presets import en50318
     from converters.reduce import reduce_nastran
-    from solvers.assembly import _two_node_matrix
+    from tests.lines import nastran_files
 
     ff = form_find(build_model(generate(en50318(3))))
     model, static = ff.model, ff.static
-    asm = prepare(model)
-    d = asm.X[asm.ends[:, 1]] - asm.X[asm.ends[:, 0]]
-    L = np.linalg.norm(d, axis=1)
-    e = d / L[:, None]
-    k = np.where(np.isnan(asm.dropper_stiffness), asm.axial_rigidity / L, asm.dropper_stiffness)
-    K_el = (_two_node_matrix(asm, k[:, None, None] * e[:, :, None] * e[:, None, :])
-            + asm.K_bend + asm.K_spring).tocsr()
-    order = np.argsort(model.nodes.ids, kind="stable")
-    g = (6 * order[:, None] + np.arange(6)[None, :]).reshape(-1)  # g-set row -> our DOF
-    write_op4(tmp_path / "kgg.op4", {"KGG": K_el[g][:, g], "MGG": asm.M[g][:, g]})
-    write_op2(tmp_path / "sol106.op2", static)
-    deck = write_deck(model, tmp_path / "line.bdf", "sol106")
+    _, _, deck = nastran_files(model, static, tmp_path)
     sup = np.unique(model.points.node[np.isin(model.points.role, ["support", "steady_arm"])])
     full = solve_modes(model, static, EigenRequest(0, 10.0)).frequencies
 
