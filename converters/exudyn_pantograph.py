@@ -276,7 +276,9 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
 
     Same inputs and result as :func:`solvers.interaction.simulate` (``settings.engine`` and
     ``f_cut`` do not apply: every mode of the body is integrated). ``progress(fraction)`` is
-    called now and then. ``result.info['wall_s']``: Exudyn's time integration [s]."""
+    called now and then. ``result.info``: ``wall_s`` and ``cpu_s`` of Exudyn's time
+    integration [s], ``slack_steps`` (steps with a slack dropper) and the most droppers
+    slack at once."""
     exu, items = _exudyn()
     if isinstance(line, str | Path):
         from converters.simulate import load_line
@@ -317,7 +319,7 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     mbs.SetPostStepUserFunction(rec.post_step)
     mbs.Assemble()
     setup = time.perf_counter() - t_setup
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     quiet = exu.config.suppressWarnings
     # Exudyn warns of the user functions' allocations every step: they are by design
     exu.config.suppressWarnings = True
@@ -326,24 +328,26 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
             ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
     finally:
         exu.config.suppressWarnings = quiet
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     rec.record(mbs, mbs.systemData.GetTime())
     if not ok or rec.done < n_steps:
         raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "
                           f"{n_steps} (t = {T[max(rec.done, 0)]:.4f} s)")
     log.info("exudyn: %d steps of %d body modes in %.1f s (setup %.1f s)", n_steps, engine.n,
              wall, setup)
-    return _result(s, engine, T, rec, pans, totals, line, analysis, setup, wall, positions)
+    return _result(s, engine, T, rec, pans, totals, line, analysis, setup, (wall, cpu),
+                   positions)
 
 
-def _result(s, engine, T, rec, pans, totals, line, analysis, setup, wall, positions):
+def _result(s, engine, T, rec, pans, totals, line, analysis, setup, times, positions):
     X = positions(T[:, None]).T
     traces = [PanTrace(p.name, p.behind, X[i].copy(), rec.F[i].copy(), rec.Y[i].copy(),
                        rec.NC[i].copy(), float(totals[i]), rec.W[i].copy())
               for i, p in enumerate(pans)]
     info = {"engine": "exudyn", "dof": int(engine.n), "steps": len(T) - 1, "dt": s.dt,
             "alpha": s.alpha, "spectral_radius": (1 + s.alpha) / (1 - s.alpha),
-            "setup_s": setup, "wall_s": wall, "simulated_s": float(T[-1]),
+            "setup_s": setup, "wall_s": times[0], "cpu_s": times[1],
+            "simulated_s": float(T[-1]),
             "modes": int(engine.n), "f_cut": None, "rayleigh": list(line.rayleigh),
             "slack_steps": rec.slack_steps, "slack_droppers_most": rec.slack_most}
     return InteractionResult(s, "exudyn", T, traces, line.support_x.copy(),

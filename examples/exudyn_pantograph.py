@@ -13,6 +13,18 @@ integration [s].
 
 ``--small`` is what the tests run: its statistics are not the reference case's.
 Needs Exudyn (``pip install exudyn``).
+
+Measured at the reference size (14754 DOF, body of 1173 coordinates; dt 0.5 ms; wall
+times on 2 cores shared by several jobs, about a third of a core each):
+
+    engine km/h   mean    std    max    min  uplift  (differences from the full engine, %)
+    body    250  +0.03  -2.55  -0.93  +4.70  +0.03
+    exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   full 116 s, body 6 s, Exudyn 148 s
+    body    300  +0.06  -0.84  -3.95  +1.21  +0.40
+    exudyn  300  +0.06  -0.82  -3.92  +1.34  +0.39   full 42 s, body 2 s, Exudyn 63 s
+
+Exudyn follows our engine on the body within 0.15 %; what separates both from the full
+line (the minimum at 250 km/h, the maximum at 300) is the body's, not the integrator's.
 """
 
 from __future__ import annotations
@@ -41,7 +53,8 @@ KEYS = ("mean", "std", "max", "min", "uplift_mm")
 
 
 def line_and_body(n_spans: int, element_length: float):
-    """The linearised line and its body with the track (:class:`BodyLine`)."""
+    """``(line, body line, body)``: the linearised line, its body with the track
+    (:class:`BodyLine`) and the body itself (:class:`ReducedBody`, what a body file holds)."""
     ff = form_find(build_model(generate(en50318(n_spans).with_changes(
         element_length=element_length))))
     model, static = ff.model, ff.static
@@ -50,7 +63,7 @@ def line_and_body(n_spans: int, element_length: float):
     body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), F_MAX,
                          attachment=interface_dofs(model, interaction_attachment(model), (2,)))
     line = linearise(model, static)
-    return line, body_line(body, track_of(line))
+    return line, body_line(body, track_of(line)), body
 
 
 def compare(line, body, speeds, spans_out: int):
@@ -77,7 +90,7 @@ def main(argv: list[str]) -> int:
     small = "--small" in argv
     n_spans, element_length = (4, 1.0) if small else (10, ELEMENT_LENGTH)
     t0 = time.perf_counter()
-    line, body = line_and_body(n_spans, element_length)
+    line, body, _ = line_and_body(n_spans, element_length)
     print(f"EN 50318, {n_spans} spans of {element_length:g} m elements: {line.n} DOF, body "
           f"of {body.n} coordinates (modes to {F_MAX:g} Hz + attachment vectors), "
           f"{time.perf_counter() - t0:.0f} s to build", flush=True)

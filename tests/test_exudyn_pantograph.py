@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from catenary_io.errors import InputError
+from catenary_io.flexbody import write_body
 from catenary_io.pantograph import read_pantograph
+from solvers.body_engine import track_of
 from solvers.interaction import InteractionSettings, Pan, simulate
 from solvers.statistics import statistics
 from tests.conftest import EXAMPLES
@@ -37,7 +39,7 @@ def example():
 
 @pytest.fixture(scope="module")
 def short(example):
-    """(line, body line) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz."""
+    """(line, body line, body) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz."""
     return example.line_and_body(4, 1.0)
 
 
@@ -49,7 +51,7 @@ def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tm
     line (1 m elements: the body engine itself is 4 % off there in the minimum); the force
     histories within 1 N of the body engine's; no solution file written."""
     monkeypatch.chdir(tmp_path)
-    line, body = short
+    line, body, _ = short
     runs = dict(example.compare(line, body, (250.0,), 1))
     assert list(tmp_path.iterdir()) == []
     full, ours, exu = (statistics(runs[k], 0) for k in ("full", "body", "exudyn"))
@@ -63,19 +65,22 @@ def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tm
     np.testing.assert_allclose(b.pans[0].head, a.pans[0].head, rtol=0, atol=1e-4)
     np.testing.assert_allclose(b.support_uplift, a.support_uplift, rtol=0, atol=1e-4)
     assert b.engine == "exudyn" and b.info["dof"] == body.n and b.info["wall_s"] > 0
+    assert b.info["slack_steps"] > 0  # the droppers slacken, in Exudyn as in our engine
     text = example.row("exudyn", b, full)
     assert text.split()[:3] == ["exudyn", "250", f"{exu.mean:.2f}"]
 
 
-def test_two_pantographs_run_as_in_our_body_engine(short):
-    """Two pantographs 60 m apart on the body (the trailing one loses contact now and
-    then): each one's contact force within 1 N of our body engine's at every step, and
-    the same steps out of contact."""
-    line, body = short
+def test_two_pantographs_on_the_body_file_run_as_in_our_body_engine(short, tmp_path):
+    """Two pantographs 60 m apart on the body read back from its file (the trailing one
+    loses contact now and then): each one's contact force within 1 N of our body
+    engine's at every step, and the same steps out of contact."""
+    line, body, reduced = short
+    path = tmp_path / "body.h5"
+    write_body(path, reduced, line.model.name, track=track_of(line))
     pan = read_pantograph("en50318")
     pans = [Pan(pan, 0.0, "leading"), Pan(pan, 60.0, "trailing")]
     s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1, end=120.0)
-    ours, exu = simulate(body, pans, s), run_pantograph_exudyn(body, pans, s)
+    ours, exu = simulate(body, pans, s), run_pantograph_exudyn(str(path), pans, s)
     for i in range(2):
         assert exu.pans[i].name == ours.pans[i].name
         np.testing.assert_allclose(exu.pans[i].force, ours.pans[i].force, rtol=0, atol=1.0)
@@ -85,7 +90,7 @@ def test_two_pantographs_run_as_in_our_body_engine(short):
 
 
 def test_what_exudyn_cannot_run_is_refused_before_it_starts(short, monkeypatch):
-    line, body = short
+    line, body, _ = short
     pan = [Pan(read_pantograph("en50318"))]
     s = InteractionSettings(speed_kmh=250)
     with pytest.raises(InputError, match="no pantograph"):
