@@ -48,8 +48,8 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from catenary_io.errors import InputError, SolverError
-from solvers.body_engine import BodyEngine, BodyLine
+from catenary_io.errors import InputError, Problem, SolverError
+from solvers.body_engine import DENSE_LIMIT, BodyEngine, BodyLine
 from solvers.dynamics import Integrator
 from solvers.interaction import (
     KMH,
@@ -288,6 +288,12 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
         raise InputError("Exudyn runs the pantograph on a reduced body or chain (a body file, "
                          "a chain folder or a BodyLine): reduce the line first (catenary "
                          "reduce)")
+    if line.n > DENSE_LIMIT:
+        raise InputError(Problem(
+            f"a chain of {line.n} coordinates: Exudyn integrates every mode of the body, "
+            f"found by a dense eigensolve of at most {DENSE_LIMIT} coordinates; reduce the "
+            "line to fewer or smaller bodies, or run our modal engine on it (catenary "
+            "simulate --engine modal --f-cut HZ)", entity=line.name))
     s = settings
     if not pans:
         raise InputError("no pantograph to run")

@@ -5,14 +5,16 @@ example script's own functions (examples/exudyn_pantograph.py --small)."""
 
 import importlib.util
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from catenary_io.errors import InputError
 from catenary_io.flexbody import write_body
 from catenary_io.pantograph import read_pantograph
-from solvers.body_engine import track_of
+from solvers.body_engine import DENSE_LIMIT, track_of
 from solvers.interaction import InteractionSettings, Pan, simulate
 from solvers.statistics import statistics
 from tests.conftest import EXAMPLES
@@ -89,6 +91,29 @@ def test_two_pantographs_on_the_body_file_run_as_in_our_body_engine(short, tmp_p
     assert (ours.pans[1].contacts == 0).any()
 
 
+def test_a_chain_of_bodies_runs_as_in_our_body_engine(tmp_path):
+    """EN 50318 in 5 spans reduced to a chain of two bodies (its folder, as ``catenary
+    reduce --chain`` writes it): Exudyn on the joined chain within 0.3 % of our body
+    engine's statistics and 1 N of its force at every step."""
+    from catenary_io.design import generate
+    from catenary_io.mesh import build_model
+    from catenary_io.presets import en50318
+    from converters.chain import reduce_line_chain
+    from converters.simulate import load_line
+
+    model = build_model(generate(en50318(5).with_changes(element_length=1.0)))
+    chain = reduce_line_chain(model, tmp_path, 400, fmax=20.0, check=False)
+    assert len(chain.bodies) == 2
+    pan = [Pan(read_pantograph("en50318"))]
+    s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1)
+    ours, exu = simulate(load_line(str(tmp_path)), pan, s), run_pantograph_exudyn(
+        str(tmp_path), pan, s)
+    np.testing.assert_allclose(exu.pans[0].force, ours.pans[0].force, rtol=0, atol=1.0)
+    a, b = statistics(ours, 0), statistics(exu, 0)
+    for q in QUANTITIES:
+        assert getattr(b, q) == pytest.approx(getattr(a, q), rel=3e-3), q
+
+
 def test_what_exudyn_cannot_run_is_refused_before_it_starts(short, monkeypatch):
     line, body, _ = short
     pan = [Pan(read_pantograph("en50318"))]
@@ -104,6 +129,9 @@ def test_what_exudyn_cannot_run_is_refused_before_it_starts(short, monkeypatch):
         run_pantograph_exudyn(body, pan, InteractionSettings(speed_kmh=250, start=lo - 50))
     with pytest.raises(InputError, match="too short for pantographs"):
         run_pantograph_exudyn(body, [*pan, Pan(pan[0].pantograph, 500.0)], s)
+    with pytest.raises(InputError, match="Exudyn integrates every mode"):
+        run_pantograph_exudyn(replace(body, K=sp.identity(DENSE_LIMIT + 1, format="csr")),
+                              pan, s)
     monkeypatch.setitem(sys.modules, "exudyn", None)
     with pytest.raises(InputError, match="pip install exudyn"):
         run_pantograph_exudyn(body, pan, s)
