@@ -39,7 +39,7 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
                       attachment_roles=CHAIN_ATTACHMENT_ROLES, static=None, full_modes=None,
                       sid: bool = False, mbdyn: bool = False, mbdyn_nodes: str = "points",
                       damping: float = 0.02, damping_band=None, cuts_at: str = "mid-span",
-                      check: bool = True, progress=None):
+                      check: bool = True, progress=None, exact_contact_wire: bool = False):
     """Reduce ``model`` to a chain of Craig-Bampton bodies of at most ``max_coordinates``
     each (fixed-interface modes to ``mode_factor * fmax``) and write it into ``folder``.
     ``check``: join the chain and compare it with the full model below ``fmax`` (needs
@@ -60,7 +60,8 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
     asm = prepare(model)
     chain = reduce_chain(model, static, mode_factor * fmax, max_coordinates,
                          interface_nodes=interface, attachment_nodes=attach, assembly=asm,
-                         cuts_at=cuts_at, progress=progress)
+                         cuts_at=cuts_at, progress=progress,
+                         exact_contact_wire=exact_contact_wire)
     chain.checks.update(fmax_hz=fmax, mode_factor=mode_factor)
     if check:
         full = (full_modes if full_modes is not None

@@ -204,6 +204,7 @@ def _settings(exu, s: InteractionSettings, n_steps: int):
     ti.numberOfSteps = n_steps
     ti.endTime = n_steps * s.dt
     ti.automaticStepSize = False
+    ti.adaptiveStep = False  # a step that fails stops the run (the records are per step)
     ti.verboseMode = 0
     ti.generalizedAlpha.spectralRadius = (1 + s.alpha) / (1 - s.alpha)
     ti.generalizedAlpha.computeInitialAccelerations = True
@@ -329,16 +330,20 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     quiet = exu.config.suppressWarnings
     # Exudyn warns of the user functions' allocations every step: they are by design
     exu.config.suppressWarnings = True
+    why = ""
     try:
         with threadpool_limits(limits=1):  # small products: threads only lose time
             ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
+    except Exception as exc:  # noqa: BLE001 (Exudyn's own errors: ours names the step)
+        ok, why = False, f": {exc}"
     finally:
         exu.config.suppressWarnings = quiet
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    rec.record(mbs, mbs.systemData.GetTime())
     if not ok or rec.done < n_steps:
         raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "
-                          f"{n_steps} (t = {T[max(rec.done, 0)]:.4f} s)")
+                          f"{n_steps} (t = {T[rec.done + 1 if rec.done < n_steps else -1]:.4f}"
+                          f" s, leading pantograph at x = {positions(T[rec.done])[0]:.2f} m)"
+                          f"{why}")
     log.info("exudyn: %d steps of %d body modes in %.1f s (setup %.1f s)", n_steps, engine.n,
              wall, setup)
     return _result(s, engine, T, rec, pans, totals, line, analysis, setup, (wall, cpu),

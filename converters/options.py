@@ -214,7 +214,10 @@ with_reduce_options = decorated([  # catenary reduce's, after SOURCE and -o
                  "interface."),
     click.option("--attachment", "attachment_roles", default="", help="Contact-wire survey "
                  "point roles (e.g. dropper,steady_arm) whose vertical loads get residual "
-                 "attachment vectors."),
+                 "attachment vectors; dropper: both ends of every dropper."),
+    click.option("--exact-contact-wire", is_flag=True, help="The contact wire's bending by "
+                 "the exact tensioned-beam element, as the interaction's line has it (for a "
+                 "body a pantograph runs on)."),
     click.option("--tension-range", help="Tension scale factors the body must stay right "
                  "at, e.g. 0.5,2 (their fixed-interface modes join the basis)."),
     click.option("--regulated", is_flag=True, help="With --tension-range: the body follows "

@@ -41,6 +41,7 @@ class ReduceRequest:
     interface_grids: tuple[int, ...] = ()
     interface_components: tuple[int, ...] = (3,)
     preload: Path | None = None
+    exact_contact_wire: bool = False
 
     @property
     def kind(self) -> str:
@@ -66,7 +67,8 @@ def reduce_source(request: ReduceRequest) -> list[str]:
                               interface_grids=list(r.interface_grids),
                               components=list(r.interface_components), fmax=r.fmax,
                               mode_factor=r.mode_factor, preload=r.preload,
-                              tension_range=r.tension_range)
+                              tension_range=r.tension_range,
+                              attachment_roles=r.attachment_roles)
         return [f"body: {nastran_summary(body)}", f"wrote {r.output}"]
     if r.kind == "chain":
         from converters.chain import CHAIN_ATTACHMENT_ROLES, chain_summary, reduce_line_chain
@@ -76,14 +78,14 @@ def reduce_source(request: ReduceRequest) -> list[str]:
                                   attachment_roles=r.attachment_roles or CHAIN_ATTACHMENT_ROLES,
                                   sid=True, mbdyn=True, mbdyn_nodes=r.mbdyn_nodes,
                                   damping=r.damping, damping_band=r.damping_band,
-                                  cuts_at=r.cuts_at)
+                                  cuts_at=r.cuts_at, exact_contact_wire=r.exact_contact_wire)
         return [f"chain: {chain_summary(chain)}", damping_text(chain.checks),
                 f"wrote {r.output / 'chain.json'} and {len(chain.bodies)} bodies beside it"]
     body = reduce_line(read_model(r.source), r.output, fmax=r.fmax, mode_factor=r.mode_factor,
                        roles=r.roles, mbdyn=r.mbdyn, mbdyn_nodes=r.mbdyn_nodes,
                        damping=r.damping, sid=r.sid, attachment_roles=r.attachment_roles,
                        tension_range=r.tension_range, regulated=r.regulated,
-                       damping_band=r.damping_band)
+                       damping_band=r.damping_band, exact_contact_wire=r.exact_contact_wire)
     return [f"body: {summary(body)}", damping_text(body.checks),
             "wrote " + ", ".join(str(p) for p in (r.output, r.mbdyn, r.sid) if p)]
 
@@ -92,7 +94,8 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
                 roles=DEFAULT_ROLES, static=None, full_modes=None, mbdyn: Path | None = None,
                 mbdyn_nodes: str = "points", damping: float = 0.02, sid: Path | None = None,
                 attachment_roles=(), tension_range=(), regulated: bool = False,
-                damping_band: tuple[float, float] | None = None):
+                damping_band: tuple[float, float] | None = None,
+                exact_contact_wire: bool = False):
     """Reduce ``model`` (form-found first when it has survey points) and write the body.
 
     The interface is the vertical DOF at the survey points with the given roles; the
@@ -107,7 +110,12 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     Rayleigh damping ratio of the exported damping matrices (MBDyn, SID_FEM), exact at the
     two frequencies of ``damping_band`` [Hz] (default: the band of interest, the line's
     first mode to ``fmax``) and lower between; what it is across the band is stored in the
-    checks (``damping_*``) and printed by the CLI. Returns the body.
+    checks (``damping_*``) and printed by the CLI. ``attachment_roles``: attachment
+    vectors at the contact wire's survey points with those roles (``dropper``: at both
+    ends of every dropper, :func:`solvers.body_engine.interaction_attachment`).
+    ``exact_contact_wire``: see :func:`solvers.reduction.craig_bampton`. The body file
+    carries the line's track (:mod:`catenary_io.track`), so ``catenary simulate`` runs a
+    pantograph on it. Returns the body.
     """
     from solvers.assembly import prepare
     from solvers.modes import EigenRequest, solve_modes
@@ -117,15 +125,7 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     nodes = model.points.node[np.isin(model.points.role, list(roles))]
     if not len(nodes):
         raise InputError(f"no survey points with roles {', '.join(roles)} to use as interface")
-    attach = None
-    if attachment_roles:
-        pts = model.points
-        cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-        at = np.unique(pts.node[cw & np.isin(pts.role, list(attachment_roles))])
-        if not len(at):
-            raise InputError(f"no contact-wire survey points with roles "
-                             f"{', '.join(attachment_roles)} for attachment vectors")
-        attach = interface_dofs(model, at, (2,))
+    attach = _attachment(model, attachment_roles)
     asm = prepare(model)
     samples = None
     if regulated and len(tension_range):
@@ -134,7 +134,8 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
         samples = regulated_samples(model, regulated_scales(tension_range), asm.dof.free)
     body = craig_bampton(model, static, interface_dofs(model, np.unique(nodes), (2,)),
                          mode_factor * fmax, attachment=attach, assembly=asm,
-                         tension_scales=tension_range, scale_band=fmax, samples=samples)
+                         tension_scales=tension_range, scale_band=fmax, samples=samples,
+                         exact_contact_wire=exact_contact_wire)
     full = (full_modes if full_modes is not None
             else solve_modes(model, static, EigenRequest(0.0, fmax)))
     body.checks.update(body_checks(body, model, asm, static, full, fmax))
@@ -145,9 +146,32 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     band = damping_band or (float(full.frequencies[full.frequencies > 0][0]), fmax)
     body.checks.update(damping_checks(damping, band))
     D = body.rayleigh_damping(damping, *band)
-    write_body(output, body, model.name)
+    write_body(output, body, model.name, track=line_track(model, static))
     write_consumers(model, body, D, mbdyn=mbdyn, sid=sid, nodes=mbdyn_nodes, title=model.name)
     return body
+
+
+def line_track(model: Model, static):
+    """The track of the line at ``static`` (what a pantograph run on its body needs)."""
+    from solvers.body_engine import track_of
+    from solvers.dynamics import linearise
+
+    return track_of(linearise(model, static))
+
+
+def _attachment(model: Model, roles) -> np.ndarray | None:
+    """Vertical DOF with attachment vectors for survey-point ``roles`` (see
+    :func:`reduce_line`), or None without roles."""
+    from solvers.body_engine import interaction_attachment
+    from solvers.reduction import interface_dofs
+
+    if not roles:
+        return None
+    at = interaction_attachment(model, tuple(roles))
+    if not len(at):
+        raise InputError(f"no contact-wire survey points with roles {', '.join(roles)} for "
+                         "attachment vectors")
+    return interface_dofs(model, at, (2,))
 
 
 def write_consumers(model: Model, body, damping: np.ndarray, *, mbdyn: Path | None = None,
@@ -395,7 +419,8 @@ def nastran_summary(body) -> str:
 
 def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
                    components=(3,), fmax: float = 30.0, mode_factor: float = 2.5,
-                   attachment_grids=(), preload: Path | None = None, tension_range=()):
+                   attachment_grids=(), preload: Path | None = None, tension_range=(),
+                   attachment_roles=()):
     """Craig-Bampton body from Nastran's own g-set matrices ``KGG`` and ``MGG`` (an OP2 or
     OP4 file, e.g. from a deck written with ``catenary deck --matrices``), with the grids
     and constraints of ``deck``. The g-set is ordered by grid id, six components each;
@@ -454,7 +479,8 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     comps = tuple(int(c) - 1 for c in components)
     if any(not 0 <= c < 6 for c in comps):
         raise InputError("interface components are Nastran's 1-6")
-    attach = interface_dofs(model, attachment_grids, (2,)) if len(attachment_grids) else None
+    attach = interface_dofs(model, attachment_grids, (2,)) if len(attachment_grids) else \
+        _attachment(model, attachment_roles)
     body = reduce_matrices(K[free][:, free], M[free][:, free], free,
                            interface_dofs(model, np.asarray(interface_grids), comps),
                            mode_factor * fmax, node_ids=model.nodes.ids.copy(), xyz=xyz,
@@ -465,8 +491,23 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     if preload is not None:
         source += f" + preload {Path(preload).name}"
     body.checks.update(source=source, fmax_hz=fmax)
-    write_body(output, body, model.name)
+    write_body(output, body, model.name,
+               track=nastran_track(model, preload) if preload is not None else None)
     return body
+
+
+def nastran_track(model: Model, preload: Path):
+    """The track of a line that lives in Nastran: the deck's grids, elements and wires
+    (``model``, :func:`catenary_io.bdf_read.read_deck`) at the SOL 106 equilibrium of
+    ``preload`` (its final displacements), linearised with the deck's own cubic beams, so
+    the body of the same run's KGG/MGG carries a pantograph on exactly that model."""
+    from catenary_io.results import StaticResult
+    from solvers.body_engine import track_of
+    from solvers.dynamics import linearise
+
+    u, _ = nastran_preload(Path(preload), model)
+    static = StaticResult(model.nodes.ids, u.reshape(1, -1, 6), np.ones(1))
+    return track_of(linearise(model, static, exact_contact_wire=False))
 
 
 def nastran_preload(path: Path, model: Model) -> tuple[np.ndarray, np.ndarray]:

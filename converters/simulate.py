@@ -213,7 +213,13 @@ def load_body(path: Path):
         return body_line(chain, read_track(path / TRACK_FILE), name=str(path))
     from catenary_io.flexbody import read_body
 
-    return body_line(read_body(path), read_track(path), name=str(path))
+    body = read_body(path)
+    if not body.checks.get("attachment", 0):
+        log.warning("%s has no attachment vectors: a contact between its modes' reach is "
+                    "too stiff (EN 50318 at 250 km/h, modes to 50 Hz: sigma of the contact "
+                    "force 39 %% above the full engine's); reduce with --attachment "
+                    "dropper,steady_arm", path)
+    return body_line(body, read_track(path), name=str(path))
 
 
 TRACK_FILE = "track.h5"  # beside a chain's chain.json
@@ -305,19 +311,3 @@ def sweep_text(outcome: Sweep) -> list[str]:
         lines.append(f"wrote {len(outcome.files)} files to {outcome.files[0].parent}")
     return lines
 
-
-def nastran_track(deck: Path, preload: Path):
-    """The track of a line that lives in Nastran: the deck's grids, elements and wires
-    (:func:`catenary_io.bdf_read.read_deck`) at the SOL 106 equilibrium of ``preload`` (its
-    final displacements), linearised with the deck's own cubic beams, so a body reduced
-    from the same run's KGG/MGG (:func:`converters.reduce.reduce_nastran`) carries a
-    pantograph on exactly that model."""
-    from catenary_io.bdf_read import read_deck
-    from catenary_io.results import StaticResult
-    from converters.reduce import nastran_preload
-    from solvers.body_engine import track_of
-
-    model = read_deck(deck).model
-    u, _ = nastran_preload(Path(preload), model)
-    static = StaticResult(model.nodes.ids, u.reshape(1, -1, 6), np.ones(1))
-    return track_of(linearise(model, static, exact_contact_wire=False))

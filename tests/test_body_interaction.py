@@ -133,9 +133,9 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     MGG (OP4, the elastic matrices of its cubic beams), the SOL 106 OP2 of its equilibrium
     and its deck: the body reduced from them, with the track from the deck and the OP2,
     within 2 % of the full engine on the same cubic-beam line."""
+    from catenary_io.bdf_read import read_deck
     from converters.en50318 import SPEEDS, reference_model
-    from converters.reduce import reduce_nastran
-    from converters.simulate import nastran_track
+    from converters.reduce import nastran_track, reduce_nastran
 
     ff = form_find(reference_model())
     model, static = ff.model, ff.static
@@ -154,6 +154,31 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     nas = reduce_nastran(kgg, deck, tmp_path / "nastran.h5",
                          interface_grids=_supports(model), fmax=40.0, attachment_grids=attach,
                          preload=op2)
-    track = nastran_track(deck, op2)
+    track = nastran_track(read_deck(deck).model, op2)
     cubic = _stats(linearise(model, static, exact_contact_wire=False), SPEEDS)
     _within(_stats(body_line(nas, track), SPEEDS), cubic, 0.02)
+
+
+def test_reduce_then_simulate_on_the_command_line(tmp_path):
+    """What a user types: a designed line, its body (attachment vectors at the droppers'
+    ends and the steady arms, the exact contact-wire bending), the pantograph on the body
+    against the pantograph on the line; the body file read by h5py has its track."""
+    import json
+
+    line = tmp_path / "line.csv"
+    run_cli(["design", "en50318", "--spans", "60x5", "--element-length", "1", "-o",
+             str(line)]).check_returncode()
+    body = tmp_path / "body.h5"
+    res = run_cli(["reduce", str(line), "-o", str(body), "--fmax", "20",
+                   "--attachment", "dropper,steady_arm", "--exact-contact-wire"])
+    assert res.returncode == 0, res.stderr
+    with h5py.File(body) as f:
+        assert f["track/wires/0/x"].shape[0] > 100 and len(f["track/droppers/N0"]) == 45
+    runs = {}
+    for name, source in (("line", line), ("body", body)):
+        res = run_cli(["-q", "simulate", str(source), "en50318", "--speed", "250",
+                       "--run-in", "1", "--run-out", "1", "--json"])
+        assert res.returncode == 0, res.stderr
+        runs[name] = json.loads(res.stdout)["statistics"][0]
+    assert runs["body"]["mean"] == pytest.approx(runs["line"]["mean"], rel=0.005)
+    assert runs["body"]["std"] == pytest.approx(runs["line"]["std"], rel=0.05)
