@@ -129,7 +129,8 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     arms, attachment vectors at the contact wire's points and both ends of every dropper,
     the exact tensioned-beam bending of the contact wire (the full engine's). Every
     EN 50318 quantity within 2 % of the full engine and of the modal engine (modes to
-    80 Hz + residual flexibility). Then the same line through Nastran-format files, KGG and
+    150 Hz + residual flexibility; with modes to 80 Hz its own minimum at 250 km/h is
+    2.2 % below the full engine's). Then the same line through Nastran-format files, KGG and
     MGG (OP4, the elastic matrices of its cubic beams), the SOL 106 OP2 of its equilibrium
     and its deck: the body reduced from them, with the track from the deck and the OP2,
     within 2 % of the full engine on the same cubic-beam line."""
@@ -141,7 +142,7 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     model, static = ff.model, ff.static
     line = linearise(model, static)
     full = _stats(line, SPEEDS)
-    modal = _stats(line, SPEEDS, engine="modal", f_cut=80.0)
+    modal = _stats(line, SPEEDS, engine="modal", f_cut=150.0)
     attach = interaction_attachment(model)
     body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)), 100.0,
                          attachment=interface_dofs(model, attach, (2,)),
