@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from catenary_io.errors import InputError
+from catenary_io.errors import InputError, SolverError
 from catenary_io.flexbody import write_body
 from catenary_io.pantograph import read_pantograph
 from solvers.body_engine import DENSE_LIMIT, track_of
@@ -135,3 +135,25 @@ def test_what_exudyn_cannot_run_is_refused_before_it_starts(short, monkeypatch):
     monkeypatch.setitem(sys.modules, "exudyn", None)
     with pytest.raises(InputError, match="pip install exudyn"):
         run_pantograph_exudyn(body, pan, s)
+
+
+def test_a_step_exudyn_cannot_solve_stops_the_run_with_the_step_named(short, monkeypatch):
+    """Newton allowed one iteration: Exudyn's failure comes back as our SolverError with
+    the step, its time and the pantograph's place."""
+    import converters.exudyn_pantograph as module
+
+    _, body, _ = short
+    settings = module._settings
+
+    def one_iteration(exu, s, n_steps):
+        sim = settings(exu, s, n_steps)
+        sim.timeIntegration.newton.maxIterations = 1
+        sim.timeIntegration.newton.maxModifiedNewtonIterations = 1
+        return sim
+
+    monkeypatch.setattr(module, "_settings", one_iteration)
+    with pytest.raises(SolverError, match=r"stopped at step 1 of \d+ \(t = 0.0005 s, leading "
+                                          r"pantograph at x = [\d.]+ m\)"):
+        run_pantograph_exudyn(body, [Pan(read_pantograph("en50318"))],
+                              InteractionSettings(speed_kmh=250, run_in=1, run_out=1))
+
