@@ -1,12 +1,15 @@
-"""The pantograph running on a reduced body in Exudyn (issue #20).
+"""The pantograph running on a reduced body or chain in Exudyn (issue #20).
 
-The same run as :func:`solvers.interaction.simulate` on a :class:`solvers.body_engine.BodyLine`,
-with Exudyn's own time integration (generalized-alpha) and Exudyn items:
+The same run as :func:`solvers.interaction.simulate` on a :class:`solvers.body_engine.BodyLine`
+(a body, or a chain joined; up to ``DENSE_LIMIT`` coordinates, whose every mode is
+integrated), with Exudyn's own time integration (generalized-alpha) and Exudyn items:
 
 * the body in its normal modes, ``q = Psi eta`` (``Psi`` mass-normalised, from the reduced
-  eigenproblem): one ``NodeGenericODE2`` of an ``ObjectGenericODE2`` with ``M = I``,
-  ``K = Lambda`` and ``D = a I + b Lambda`` (the body's Rayleigh damping), all diagonal, so
-  Exudyn's sparse system stays diagonal for the body;
+  eigenproblem, as our body engine has them): one ``NodeGenericODE2`` of an
+  ``ObjectGenericODE2`` with ``M = I``, ``K = Lambda`` and ``D = a I + b Lambda`` (the
+  line's Rayleigh damping), all diagonal and sparse (with Exudyn's sparse solver): 0.24 ms
+  a step for 727 modes alone, where the same matrices dense took 18 ms (the reduced
+  ``M``, ``K`` as they are would be dense);
 * each pantograph as its lumped chain: a ``Node1D`` and ``ObjectMass1D`` per mass, an
   ``ObjectConnectorCoordinateSpringDamper`` per stiffness/damping (the last one to the roof,
   a ground coordinate) and the static plus aerodynamic force as a ``LoadCoordinate`` on the
@@ -29,8 +32,9 @@ two to three digits and the Jacobian of the (linear, diagonal) body is factored 
 Start: the static equilibrium of our engine (:func:`solvers.interaction._static_start`: the
 line under the pantographs' static forces, slack droppers included), the pantographs at
 their static state. Records (contact force, head height, contacts in touch, the wire's
-uplift under the contact and at the steady arms) are taken at every step by a pre-step user
-function, into the same :class:`solvers.interaction.InteractionResult` our engines return,
+uplift under the contact and at the steady arms) are taken at every step by a post-step
+user function (Exudyn's pre-step function sees the step's end time with its start state),
+into the same :class:`solvers.interaction.InteractionResult` our engines return,
 so :func:`solvers.statistics.statistics` gives the EN 50318 quantities with the same filter
 and analysis section.
 
