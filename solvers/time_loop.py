@@ -104,7 +104,10 @@ def _pan_correct(n, consts, Pinv, H, valid, owner, kc, zs, lamc, q, qv, qa, qu, 
 def _active_sets(valid, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, slack, iters, lamc, mu):
     """Contact forces ``lamc`` and slack-dropper corrections ``mu`` at the new time, exact
     (active sets); ``slack`` holds the slack droppers, in and out. False when the sets did
-    not settle in ``iters`` iterations."""
+    not settle in ``iters`` iterations. Its pieces are inlined (``inline="always"``): as
+    calls they made the usual one-contact step 8 % slower (0.52 -> 0.56 us), inlined it
+    is as fast as the single function was; an iteration with two contacts or slack
+    droppers costs about 0.2 us more, under 0.2 % of a time step."""
     C = valid.size
     nd = N0.size
     act = np.zeros(C, np.bool_)
@@ -130,7 +133,7 @@ def _active_sets(valid, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, slack, iters, l
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _initial_sets(valid, gap0, N0, kd, sd, slack, act, S, lamc, mu):
     """The first guess, into ``act`` and ``S``: in touch where the gap without contact
     force is closed, slack where the dropper was or goes slack without them; ``lamc`` and
@@ -150,7 +153,7 @@ def _initial_sets(valid, gap0, N0, kd, sd, slack, act, S, lamc, mu):
     return nc, n_slack
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _single_contact(act, kc, gap0, Acc, Gcd, sd, N0, kd, c1, lamc):
     """The usual step: one contact in touch, every dropper taut. Its force into ``lamc``
     and True when no dropper goes slack under it."""
@@ -168,7 +171,7 @@ def _single_contact(act, kc, gap0, Acc, Gcd, sd, N0, kd, c1, lamc):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_sets(act, S, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, lamc, mu):
     """Contact forces ``lamc`` and dropper corrections ``mu`` with the contacts ``act``
     in touch and the droppers ``S`` slack (one linear system). Returns the slack ones'
@@ -203,7 +206,7 @@ def _solve_sets(act, S, kc, gap0, Acc, Gcd, sd, N0, kd, Gdd, c1, lamc, mu):
     return Sx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _next_sets(valid, act, S, gap0, Acc, Gcd, Gdd, sd, N0, kd, c1, lamc, mu, Sx, gap,
                new_act, new_S):
     """The sets that the forces ``lamc``, ``mu`` imply (the gaps into ``gap``, the sets
