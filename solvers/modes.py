@@ -177,7 +177,8 @@ def _slice(shifts: Shifts, lo, hi, expected, tol, pivoting=False):
         m, d = shifts.massive, shifts.sqrt_mass
         op = sla.LinearOperator((len(d), len(d)), dtype=float,
                                 matvec=shifts.standard_operator(sigma, solve, pivoting))
-        theta, psi = sla.eigsh(op, k=min(k, len(d) - 2), which="LM", tol=tol)
+        theta, psi = sla.eigsh(op, k=min(k, len(d) - 2), which="LM", tol=tol,
+                               v0=start_vector(len(d)))
         vals = sigma + 1.0 / theta
         if m.all():
             vecs = psi / d[:, None]
@@ -187,7 +188,8 @@ def _slice(shifts: Shifts, lo, hi, expected, tol, pivoting=False):
             vecs = solve(X) / theta  # every solver here takes a block
     else:
         op = sla.LinearOperator(K.shape, matvec=solve, dtype=float)
-        vals, vecs = sla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol)
+        vals, vecs = sla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol,
+                               v0=start_vector(n))
     inside = (vals >= lo) & (vals < hi)
     vals, vecs = vals[inside], vecs[:, inside]
     if not pivoting and (len(vals) != expected or _residual(K, M, vals, vecs) > RESIDUAL_MAX):
@@ -265,6 +267,12 @@ def _band(shifts, lo, hi, n_lo, n_hi, tol, slice_modes, depth, found):
 
 
 @threads.limited()
+def start_vector(n: int) -> np.ndarray:
+    """ARPACK's start vector, the same every run (scipy otherwise draws it from the OS's
+    entropy, so mode signs and near-equal modes changed between runs of the same input)."""
+    return np.random.default_rng(20261217).uniform(-1.0, 1.0, n)
+
+
 def eigen_by_parts(K: sp.spmatrix, M: sp.spmatrix, lo: float, hi: float):
     """:func:`eigen_band` one mechanically independent part (tension section) at a time:
     ``[(dofs, eigenvalues, shapes on dofs), ...]`` for the parts with modes in the band."""
