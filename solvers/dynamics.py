@@ -169,8 +169,17 @@ def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None
             float(model.meta.get("damping_ratio", 0.005))
         rayleigh = rayleigh_coefficients(ratio, *damping_band)
     x = asm.X + static.final[:, :3]
+    D, N0, kd, drop = _droppers(model, asm, x, where, N, len(free))
+    wires = _contact_wires(model, x, where, exact)
+    sdofs, sx, names = _steady_arms(model, x, where)
+    return LinearLine(model=model, free=free, K=Kf, M=Mf, rayleigh=tuple(rayleigh), D=D,
+                      N0=N0, k_dropper=kd, dropper_elements=drop, wires=wires,
+                      support_dofs=sdofs, support_x=sx, support_names=names)
 
-    # droppers: elongation vectors along their equilibrium chords
+
+def _droppers(model: Model, asm, x, where, N, n_free: int):
+    """The droppers' elongation vectors along their equilibrium chords ``D (n_free, d)``,
+    static forces, stiffnesses and element positions."""
     roles = model.element_roles
     drop = np.where(roles == "dropper")[0]
     ends = asm.ends[drop]
@@ -185,7 +194,7 @@ def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None
             cols.append(np.where(ok)[0])
             vals.append(sign * e[ok, k])
     D = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(len(free), len(drop)))
+                      shape=(n_free, len(drop)))
     L0 = asm.unstressed[drop]
     kd = np.where(np.isnan(asm.dropper_stiffness[drop]), asm.axial_rigidity[drop] / L0,
                   asm.dropper_stiffness[drop])
@@ -194,7 +203,11 @@ def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None
         k = int(np.argmax(N0 <= 0))
         log.warning("dropper %s is slack at equilibrium (N = %.3g N)",
                     model.wires[model.elements.wire[drop[k]]].name, N0[k])
+    return D, N0, kd, drop
 
+
+def _contact_wires(model: Model, x, where, exact) -> tuple[ContactWire, ...]:
+    """Every contact wire as the pantograph sees it (nodes sorted along x)."""
     wires = []
     for w_index, w in enumerate(model.wires):
         if w.role != "contact_wire":
@@ -210,32 +223,35 @@ def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None
         chord = np.diff(zs) / np.diff(xs)
         slope = np.concatenate([[chord[0]], 0.5 * (chord[:-1] + chord[1:]), [chord[-1]]])
         dofs = np.stack([where[6 * pos + 2], where[6 * pos + 4]], axis=1)
-        extra = {}
-        if exact is not None:
-            # the wire's elements in the order of its sorted nodes
-            first = model.nodes.index(model.elements.nodes[:, 0])
-            second = model.nodes.index(model.elements.nodes[:, 1])
-            mine = np.where(model.elements.wire == w_index)[0]
-            key = {(a, b): e for e, a, b in zip(mine, first[mine], second[mine], strict=True)}
-            key.update({(b, a): e for (a, b), e in list(key.items())})
-            elems = np.array([key[(pos[i], pos[i + 1])] for i in range(len(pos) - 1)])
-            loc = exact["where"][elems]
-            extra = {"shape": exact["A"][loc], "k": exact["k"][loc], "h": exact["h"][loc],
-                     "green": exact["g"][loc]}
+        extra = _wire_elements(model, w_index, pos, exact) if exact is not None else {}
         wires.append(ContactWire(w.name, w.section, xs, zs, slope, dofs, **extra))
     if not wires:
         raise InputError(f"model {model.name}: no contact wire to run a pantograph on")
+    return tuple(wires)
 
+
+def _wire_elements(model: Model, w_index: int, pos, exact) -> dict:
+    """The exact elements' data of wire ``w_index`` in the order of its sorted nodes."""
+    first = model.nodes.index(model.elements.nodes[:, 0])
+    second = model.nodes.index(model.elements.nodes[:, 1])
+    mine = np.where(model.elements.wire == w_index)[0]
+    key = {(a, b): e for e, a, b in zip(mine, first[mine], second[mine], strict=True)}
+    key.update({(b, a): e for (a, b), e in list(key.items())})
+    elems = np.array([key[(pos[i], pos[i + 1])] for i in range(len(pos) - 1)])
+    loc = exact["where"][elems]
+    return {"shape": exact["A"][loc], "k": exact["k"][loc], "h": exact["h"][loc],
+            "green": exact["g"][loc]}
+
+
+def _steady_arms(model: Model, x, where):
+    """Free-DOF index of the contact wire's uz at its steady arms, their x and names."""
     pts = model.points
     cw_roles = np.array([model.wires[i].role for i in pts.wire], dtype=object)
     sa = np.where((pts.role == "steady_arm") & (cw_roles == "contact_wire"))[0]
     sdofs = where[6 * model.nodes.index(pts.node[sa]) + 2]
     keep = sdofs >= 0
     names = tuple(f"{model.wires[pts.wire[i]].name}@x={pts.xyz[i, 0]:.6g}" for i in sa[keep])
-    return LinearLine(model=model, free=free, K=Kf, M=Mf, rayleigh=tuple(rayleigh), D=D,
-                      N0=N0, k_dropper=kd, dropper_elements=drop, wires=tuple(wires),
-                      support_dofs=sdofs[keep], support_x=x[model.nodes.index(
-                          pts.node[sa[keep]]), 0], support_names=names)
+    return sdofs[keep], x[model.nodes.index(pts.node[sa[keep]]), 0], names
 
 
 def contact_wire_bending(model: Model, asm, u: np.ndarray, N: np.ndarray) -> sp.csr_matrix:
