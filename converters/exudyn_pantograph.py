@@ -331,9 +331,10 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     mbs.Assemble()
     setup = time.perf_counter() - t_setup
     t0, c0 = time.perf_counter(), time.process_time()
-    quiet = exu.config.suppressWarnings
-    # Exudyn warns of the user functions' allocations every step: they are by design
-    exu.config.suppressWarnings = True
+    # Exudyn prints to the console (a warning of the user functions' allocations, which
+    # are by design, and its failure banner): the library logs and raises instead
+    printing = exu.config.printToConsole
+    exu.config.printToConsole = False
     why = ""
     try:
         with threadpool_limits(limits=1):  # small products: threads only lose time
@@ -341,7 +342,7 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     except Exception as exc:  # noqa: BLE001 (Exudyn's own errors: ours names the step)
         ok, why = False, f": {exc}"
     finally:
-        exu.config.suppressWarnings = quiet
+        exu.config.printToConsole = printing
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if not ok or rec.done < n_steps:
         raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "

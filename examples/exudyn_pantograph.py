@@ -15,13 +15,13 @@ integration [s].
 Needs Exudyn (``pip install exudyn``).
 
 Measured at the reference size (14754 DOF, body of 1173 coordinates; dt 0.5 ms; wall
-times on 2 cores shared by several jobs, about a third of a core each):
+times of the time integration on 2 cores shared with other jobs):
 
     engine km/h   mean    std    max    min  uplift  (differences from the full engine, %)
     body    250  +0.03  -2.55  -0.93  +4.70  +0.03
-    exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   full 116 s, body 6 s, Exudyn 148 s
+    exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   full 35 s, body 2.0 s, Exudyn 52 s
     body    300  +0.06  -0.84  -3.95  +1.21  +0.40
-    exudyn  300  +0.06  -0.82  -3.92  +1.34  +0.39   full 42 s, body 2 s, Exudyn 63 s
+    exudyn  300  +0.06  -0.82  -3.92  +1.34  +0.39   full 27 s, body 1.8 s, Exudyn 42 s
 
 Exudyn follows our engine on the body within 0.15 %; what separates both from the full
 line (the minimum at 250 km/h, the maximum at 300) is the body's, not the integrator's.
