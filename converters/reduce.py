@@ -491,23 +491,40 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     if preload is not None:
         source += f" + preload {Path(preload).name}"
     body.checks.update(source=source, fmax_hz=fmax)
-    write_body(output, body, model.name,
-               track=nastran_track(model, preload) if preload is not None else None)
+    track = (nastran_track(model, preload, interface_grids) if preload is not None
+             else None)
+    write_body(output, body, model.name, track=track)
     return body
 
 
-def nastran_track(model: Model, preload: Path):
+def nastran_track(model: Model, preload: Path, interface_grids=()):
     """The track of a line that lives in Nastran: the deck's grids, elements and wires
     (``model``, :func:`catenary_io.bdf_read.read_deck`) at the SOL 106 equilibrium of
     ``preload`` (its final displacements), linearised with the deck's own cubic beams, so
-    the body of the same run's KGG/MGG carries a pantograph on exactly that model."""
+    the body of the same run's KGG/MGG carries a pantograph on exactly that model. A deck
+    names no steady arms: the ``interface_grids`` on a contact wire stand for them (the
+    spans and the uplift the statistics report)."""
+    import dataclasses
+
     from catenary_io.results import StaticResult
     from solvers.body_engine import track_of
     from solvers.dynamics import linearise
 
     u, _ = nastran_preload(Path(preload), model)
     static = StaticResult(model.nodes.ids, u.reshape(1, -1, 6), np.ones(1))
-    return track_of(linearise(model, static, exact_contact_wire=False))
+    track = track_of(linearise(model, static, exact_contact_wire=False))
+    if len(track.support_keys) or not len(interface_grids):
+        return track
+    keys, xs, names = [], [], []
+    x = model.nodes.xyz[:, 0] + u.reshape(-1, 6)[:, 0]
+    for w in track.wires:
+        on = np.isin(w.keys[:, 0] // 6, np.asarray(interface_grids)) & (w.keys[:, 0] >= 0)
+        for k in w.keys[on, 0]:
+            keys.append(int(k))
+            xs.append(float(x[model.nodes.index([k // 6])[0]]))
+            names.append(f"{w.name}@x={xs[-1]:.6g}")
+    return dataclasses.replace(track, support_keys=np.array(keys, np.int64),
+                               support_x=np.array(xs), support_names=tuple(names))
 
 
 def nastran_preload(path: Path, model: Model) -> tuple[np.ndarray, np.ndarray]:

@@ -56,13 +56,17 @@ CONTACT_POINT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
 
 def interaction_attachment(model: Model, roles=CONTACT_POINT_ROLES) -> np.ndarray:
     """Node ids for attachment vectors that make a body fit for a pantograph run: the
-    contact wire's survey points with ``roles`` and both ends of every dropper. Without
-    the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318 at
-    250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
+    contact wire's survey points with ``roles`` and both ends of every dropper element
+    (``dropper`` among ``roles``; a deck read back has elements but no survey points).
+    Without the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318
+    at 250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
     20 % above the full engine's with the contact-wire points alone, 4 % with both ends."""
     pts = model.points
     cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-    return np.unique(pts.node[(cw & np.isin(pts.role, list(roles))) | (pts.role == "dropper")])
+    nodes = [pts.node[cw & np.isin(pts.role, list(roles))]]
+    if "dropper" in roles:
+        nodes.append(model.elements.nodes[model.element_roles == "dropper"].reshape(-1))
+    return np.unique(np.concatenate(nodes).astype(np.int64))
 
 
 def track_of(line: LinearLine) -> Track:

@@ -155,7 +155,7 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     nas = reduce_nastran(kgg, deck, tmp_path / "nastran.h5",
                          interface_grids=_supports(model), fmax=40.0, attachment_grids=attach,
                          preload=op2)
-    track = nastran_track(read_deck(deck).model, op2)
+    track = nastran_track(read_deck(deck).model, op2, _supports(model))
     cubic = _stats(linearise(model, static, exact_contact_wire=False), SPEEDS)
     _within(_stats(body_line(nas, track), SPEEDS), cubic, 0.02)
 
