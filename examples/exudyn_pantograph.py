@@ -1,30 +1,39 @@
 """The EN 50318 pantograph on the line's reduced body, in Exudyn and in our engines (#20).
 
-The line is reduced to a Craig-Bampton body (fixed-interface modes to 2.5 x 20 Hz, the
-supports' vertical DOF as interface, attachment vectors at the contact wire's support
-points and at both ends of every dropper), and the same run is made three times: our
-full engine on the whole line, our engine on the body, and Exudyn on the body
+The line is reduced to a Craig-Bampton body as the README's recipe for a pantograph run
+has it (fixed-interface modes to 2.5 x 40 Hz, the supports' vertical DOF as interface,
+attachment vectors at the contact wire's support points and at both ends of every
+dropper, the contact wire's exact tensioned-beam bending), and the same run is made
+three times: our full engine on the whole line, our engine on the body, and Exudyn on
+the body
 (:func:`converters.exudyn_pantograph.run_pantograph_exudyn`). Each row gives the EN 50318
 statistics, their difference from the full engine [%] and the wall time of the time
 integration [s].
 
-    python examples/exudyn_pantograph.py            # 10 spans of 0.25 m elements, 250 and 300 km/h
-    python examples/exudyn_pantograph.py --small    # 4 spans of 1 m elements, 250 km/h
+    python examples/exudyn_pantograph.py          # 10 spans of 0.25 m elements, 250, 300 km/h
+    python examples/exudyn_pantograph.py --small  # 4 spans of 1 m elements, 250 km/h
 
 ``--small`` is what the tests run: its statistics are not the reference case's.
 Needs Exudyn (``pip install exudyn``).
 
-Measured at the reference size (14754 DOF, body of 1173 coordinates; dt 0.5 ms; wall
-times of the time integration on 2 cores shared with other jobs):
+Measured at the reference size (14754 DOF; dt 0.5 ms; differences from the full engine
+in %; wall times of the time integration on 2 cores shared with other jobs):
 
-    engine km/h   mean    std    max    min  uplift  (differences from the full engine, %)
+    body as built here (1997 coordinates: modes to 100 Hz, exact contact-wire bending)
+    engine km/h   mean    std    max    min  uplift   wall: full, body, Exudyn
+    body    250  +0.01  -0.95  -0.64  +0.49  +0.14
+    exudyn  250  +0.01  -0.94  -0.64  +0.41  +0.14   42 s, 3.8 s, 72 s
+    body    300  +0.02  -0.62  -0.27  -0.52  +0.22
+    exudyn  300  +0.02  -0.60  -0.24  -0.48  +0.23   37 s, 3.1 s, 84 s
+
+    modes to 2.5 x 20 Hz, cubic contact-wire bending (1173 coordinates)
     body    250  +0.03  -2.55  -0.93  +4.70  +0.03
-    exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   full 35 s, body 2.0 s, Exudyn 52 s
+    exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   35 s, 2.0 s, 52 s
     body    300  +0.06  -0.84  -3.95  +1.21  +0.40
-    exudyn  300  +0.06  -0.82  -3.92  +1.34  +0.39   full 27 s, body 1.8 s, Exudyn 42 s
+    exudyn  300  +0.06  -0.82  -3.92  +1.34  +0.39   27 s, 1.8 s, 42 s
 
-Exudyn follows our engine on the body within 0.15 %; what separates both from the full
-line (the minimum at 250 km/h, the maximum at 300) is the body's, not the integrator's.
+Exudyn follows our engine on the same body within 0.2 %; what separates both from the
+full line is the body's, not the integrator's.
 """
 
 from __future__ import annotations
@@ -48,11 +57,12 @@ from solvers.interaction import InteractionSettings, Pan, simulate
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 
-F_MAX = 2.5 * 20.0  # [Hz] fixed-interface modes kept
+F_MAX = 2.5 * 40.0  # [Hz] fixed-interface modes kept (2.5 x 20 Hz: the table above)
 KEYS = ("mean", "std", "max", "min", "uplift_mm")
 
 
-def line_and_body(n_spans: int, element_length: float):
+def line_and_body(n_spans: int, element_length: float, f_max: float = F_MAX,
+                  exact_contact_wire: bool = True):
     """``(line, body line, body)``: the linearised line, its body with the track
     (:class:`BodyLine`) and the body itself (:class:`ReducedBody`, what a body file holds)."""
     ff = form_find(build_model(generate(en50318(n_spans).with_changes(
@@ -60,8 +70,9 @@ def line_and_body(n_spans: int, element_length: float):
     model, static = ff.model, ff.static
     pts = model.points
     supports = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
-    body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), F_MAX,
-                         attachment=interface_dofs(model, interaction_attachment(model), (2,)))
+    body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), f_max,
+                         attachment=interface_dofs(model, interaction_attachment(model), (2,)),
+                         exact_contact_wire=exact_contact_wire)
     line = linearise(model, static)
     return line, body_line(body, track_of(line)), body
 

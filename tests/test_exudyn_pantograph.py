@@ -41,8 +41,10 @@ def example():
 
 @pytest.fixture(scope="module")
 def short(example):
-    """(line, body line, body) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz."""
-    return example.line_and_body(4, 1.0)
+    """(line, body line, body) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz and
+    the contact wire's cubic bending (a body half the size of the example's; with exact
+    bending and modes to 50 Hz only, its minimum force on 1 m elements is 8 % low)."""
+    return example.line_and_body(4, 1.0, f_max=50.0, exact_contact_wire=False)
 
 
 def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tmp_path,
