@@ -1,6 +1,6 @@
 """The chain description: which bodies make the line and how they join (JSON, SI units).
 
-A chain of reduced bodies (:mod:`solvers.chain`) is a folder: one body file per body
+A chain of reduced bodies (:class:`catenary_io.body.Chain`) is a folder: one body file per body
 (``body_01.h5`` ... in :mod:`catenary_io.flexbody`'s layout, plus the consumers' files
 written beside it) and ``chain.json``, which any JSON reader takes::
 
@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from catenary_io.atomic import write_text
+from catenary_io.body import Chain
 from catenary_io.errors import FormatError, Problem
 
 FORMAT = "catenary-chain"
@@ -61,8 +62,8 @@ def _plain(value):
     return value
 
 
-def chain_description(chain, model_name: str = "", files: dict | None = None) -> dict:
-    """The ``chain.json`` content of a :class:`solvers.chain.Chain`; ``files``: per body
+def chain_description(chain: Chain, model_name: str = "", files: dict | None = None) -> dict:
+    """The ``chain.json`` content of a :class:`catenary_io.body.Chain`; ``files``: per body
     index, the consumers' files written beside it (``{"sid": name, ...}``)."""
     bodies = []
     for k, b in enumerate(chain.bodies):
@@ -95,7 +96,7 @@ def chain_description(chain, model_name: str = "", files: dict | None = None) ->
                    "checks": chain.checks})
 
 
-def write_chain(folder: str | Path, chain, model_name: str = "",
+def write_chain(folder: str | Path, chain: Chain, model_name: str = "",
                 files: dict | None = None) -> Path:
     """Write every body's file and ``chain.json`` into ``folder`` (each atomically; the
     description last, so a folder with a ``chain.json`` has all its bodies). Where every
@@ -119,12 +120,11 @@ def write_chain(folder: str | Path, chain, model_name: str = "",
     return write_text(folder / "chain.json", text + "\n")
 
 
-def read_chain(path: str | Path):
-    """A chain from its folder or its ``chain.json``: the :class:`solvers.chain.Chain`
+def read_chain(path: str | Path) -> Chain:
+    """A chain from its folder or its ``chain.json``: the :class:`catenary_io.body.Chain`
     with every body read back; a description that does not match its bodies raises
     FormatError naming the file and the entry."""
     from catenary_io.flexbody import read_body
-    from solvers.chain import Chain
 
     path = Path(path)
     if path.is_dir():

@@ -32,7 +32,7 @@ Version 2 adds, for a body regulated over a tension range (optional group)::
     /regulated/droppers/EA, k_given (d,) [N], [N/m] (NaN: EA / L0 applies)
     /regulated/droppers/L0, length, N (s, d) unstressed length, length [m], force [N]
     /regulated/droppers/axis (s, d, 3) unit axis
-      (between samples: see solvers/regulated.py; the droppers' tangent
+      (between samples: see catenary_io/body.py; the droppers' tangent
        k e e^T + N / l (I - e e^T) is rebuilt from their interpolated state)
 
 A version 1 file is a version 2 file without that group.
@@ -46,6 +46,7 @@ import numpy as np
 
 from catenary_io import __version__
 from catenary_io.atomic import atomic_path
+from catenary_io.body import Droppers, ReducedBody
 from catenary_io.errors import FormatError, Problem
 
 FORMAT = "catenary-flexbody"
@@ -55,8 +56,9 @@ ARRAYS = ("free_dofs", "interface_dofs", "basis", "M", "K", "K_E", "K_G", "tensi
 DROPPER_ARRAYS = ("C", "EA", "k_given", "L0", "length", "N", "axis")
 
 
-def write_body(path: str | Path, body, model_name: str = "", track=None) -> Path:
-    """Write a :class:`solvers.reduction.ReducedBody` (atomically), with the line's
+def write_body(path: str | Path, body: ReducedBody, model_name: str = "",
+               track=None) -> Path:
+    """Write a :class:`catenary_io.body.ReducedBody` (atomically), with the line's
     :class:`catenary_io.track.Track` as ``/track`` when given (what a pantograph run on
     the body needs besides its matrices)."""
     import h5py
@@ -98,8 +100,8 @@ DROPPER_NDIM = {"C": 3, "EA": 1, "k_given": 1, "L0": 2, "length": 2, "N": 2, "ax
 SYMMETRY_RTOL = 1e-8  # of the largest entry: the projections are symmetric to rounding
 
 
-def read_body(path: str | Path):
-    """Read a body file back into a :class:`solvers.reduction.ReducedBody`. A missing,
+def read_body(path: str | Path) -> ReducedBody:
+    """Read a body file back into a :class:`catenary_io.body.ReducedBody`. A missing,
     unreadable, misshapen or non-finite dataset, arrays that disagree in size, DOF
     numbers outside the nodes, a mass that is not symmetric positive definite or a
     stiffness that is not symmetric raise FormatError naming the file and the dataset."""
@@ -113,8 +115,6 @@ def read_body(path: str | Path):
         open_checked,
         text,
     )
-    from solvers.reduction import ReducedBody
-
     with open_checked(path, FORMAT, VERSION) as f:
         data = {name: dataset(f, name, NDIM[name], "i" if name.endswith("dofs") else "f")
                 for name in ARRAYS}
@@ -194,7 +194,6 @@ def _body_problems(data: dict, groups, node_ids, xyz, mass) -> list[str]:
 def _regulated(f, r: int) -> dict:
     """The regulated samples (version 2), checked against the body's size ``r``."""
     from catenary_io.hdf5 import dataset, refuse_unless
-    from solvers.regulated import Droppers
 
     scales = dataset(f, "regulated/scales", 1)
     refuse_unless(f, np.all(scales > 0) and np.all(np.diff(scales) > 0)

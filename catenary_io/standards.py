@@ -7,6 +7,8 @@ et al., "An extended Habedank's equation-based EMTP model of pantograph arcing",
 
 from __future__ import annotations
 
+from catenary_io.contact import QUANTITIES, ContactStatistics
+
 EN50318_SOURCE = ("EN 50318:2002 reference-model acceptance ranges [C], as reproduced in "
                   "Table III of Wang, Liu et al. (IEEE)")
 
@@ -23,11 +25,9 @@ EN50318_ORIENTATION = {250: {"mean": 118.2, "std": 27.6, "uplift_mm": 52.2},
                        300: {"mean": 118.7, "std": 32.8, "uplift_mm": 59.7}}
 
 
-def en50318_check(stats) -> list[dict]:
+def en50318_check(stats: ContactStatistics) -> list[dict]:
     """Rows ``{quantity, value, low, high, inside}`` of a run against the ranges of its
     speed (250 or 300 km/h)."""
-    from solvers.statistics import QUANTITIES
-
     speed = int(round(stats.speed_kmh))
     if speed not in EN50318_RANGES:
         raise KeyError(f"EN 50318:2002 gives ranges at 250 and 300 km/h, not {speed}")

@@ -42,101 +42,20 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 
+# the chain's data types live with the other bodies; imported here as well, their old home
+from catenary_io.body import Chain, Piece  # noqa: F401
 from catenary_io.errors import InputError
 from catenary_io.model import Constraints, Model, PointMasses, Springs
 from catenary_io.results import StaticResult
 from solvers.assembly import Assembly, internal_force, prepare
 from solvers.modes import Shifts
-from solvers.reduction import ReducedBody, reduce_matrices, tension_groups
+from solvers.reduction import reduce_matrices, tension_groups
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Piece:
-    """One substructure: element positions, node positions (of the whole model), the
-    positions of its cut nodes, the bound on its size, and its extent along the line."""
-
-    elements: np.ndarray
-    nodes: np.ndarray
-    cut_nodes: np.ndarray
-    size_bound: int
-    extent: tuple[float, float]
-    section: str
-
-
-@dataclass(frozen=True)
-class Chain:
-    """Reduced bodies joined at shared DOF: coordinate ``k`` of a body with interface
-    DOF ``d`` is the DOF ``(node id, component)`` it names, shared with every other body
-    that names it."""
-
-    bodies: tuple[ReducedBody, ...]
-    extents: np.ndarray  # (k, 2) x range of each body [m]
-    sections: tuple[str, ...]  # the tension section of each body
-    checks: dict = field(default_factory=dict)
-
-    def interface_keys(self, k: int) -> np.ndarray:
-        """``(n_b, 2)`` (node id, component 0-5) of body ``k``'s interface coordinates."""
-        b = self.bodies[k]
-        d = np.asarray(b.interface_dofs)
-        return np.column_stack([b.node_ids[d // 6], d % 6])
-
-    def coordinate_map(self) -> tuple[list[np.ndarray], int, np.ndarray]:
-        """Each body's coordinates in the assembled vector, its size, and the keys of the
-        assembled interface coordinates (shared ones once), which come first."""
-        keys = [self.interface_keys(k) for k in range(len(self.bodies))]
-        allkeys = np.unique(np.vstack(keys), axis=0)
-        n_i = len(allkeys)
-        maps, offset = [], n_i
-        for k, b in enumerate(self.bodies):
-            kk = keys[k]
-            idx = np.searchsorted(allkeys[:, 0] * 6 + allkeys[:, 1], kk[:, 0] * 6 + kk[:, 1])
-            n_q = b.size - len(kk)
-            maps.append(np.concatenate([idx, offset + np.arange(n_q)]))
-            offset += n_q
-        return maps, offset, allkeys
-
-    def assemble(self, scale: float | None = None) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """The joined chain's stiffness and mass (sparse); ``scale``: every tension group
-        of every body scaled by it (``K_E + s sum_g T_g K_G,g``)."""
-        maps, n, _ = self.coordinate_map()
-        rows, cols, kv, mv = [], [], [], []
-        for body, idx in zip(self.bodies, maps, strict=True):
-            K = body.K if scale is None else body.stiffness(scale * body.tensions)
-            r, c = np.meshgrid(idx, idx, indexing="ij")
-            # the Craig-Bampton blocks are sparse (K block-diagonal, M with identity modal
-            # block): keep entries above round-off only
-            keep = (np.abs(K) > 1e-13 * np.abs(np.diag(K)).max()) | (
-                np.abs(body.M) > 1e-13 * np.abs(np.diag(body.M)).max())
-            rows.append(r[keep])
-            cols.append(c[keep])
-            kv.append(K[keep])
-            mv.append(body.M[keep])
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        K = sp.coo_matrix((np.concatenate(kv), (rows, cols)), shape=(n, n)).tocsr()
-        M = sp.coo_matrix((np.concatenate(mv), (rows, cols)), shape=(n, n)).tocsr()
-        return K, M
-
-    @property
-    def size(self) -> int:
-        return self.coordinate_map()[1]
-
-    def joints(self) -> list[dict]:
-        """Which bodies share which nodes: ``[{bodies: (a, b), nodes: ids}]``."""
-        out = []
-        nodesets = [set(self.interface_keys(k)[:, 0].tolist()) for k in range(len(self.bodies))]
-        for a in range(len(self.bodies)):
-            for b in range(a + 1, len(self.bodies)):
-                common = sorted(nodesets[a] & nodesets[b])
-                if common:
-                    out.append({"bodies": (a, b), "nodes": np.array(common, np.int64)})
-        return out
 
 
 def _element_graph_parts(model: Model, elements: np.ndarray) -> np.ndarray:

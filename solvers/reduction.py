@@ -24,164 +24,35 @@ import dataclasses
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+# the body and its damping formulas live with the data types; imported here as well, their
+# old home
+from catenary_io.body import (  # noqa: F401
+    ReducedBody,
+    rayleigh_coefficients,
+    rayleigh_ratio,
+)
 from catenary_io.errors import InputError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers.assembly import Assembly, geometric_stiffness, internal_force, prepare
 from solvers.modes import eigen_by_parts
 from solvers.regulated import (
-    Droppers,
+    build_droppers,
     dropper_rows,
     dropper_state,
     regulated_samples,
     regulated_scales,
-    weights,
 )
 
 log = logging.getLogger(__name__)
 GROUPS = ("contact_wire", "messenger_wire", "stitch_wire")
 PROJECT_COLUMNS = 512  # basis columns per block of the projections T^T A T
-
-
-@dataclass(frozen=True)
-class ReducedBody:
-    """A Craig-Bampton body. Reduced coordinates: the interface DOF, then modal ones.
-
-    ``basis`` ``(n_free, r)`` maps reduced to free-DOF displacements; ``free_dofs`` gives
-    the global DOF (6 * node position + component) of each free row.
-    """
-
-    node_ids: np.ndarray
-    free_dofs: np.ndarray
-    interface_dofs: np.ndarray  # global DOF of the interface coordinates
-    basis: np.ndarray
-    M: np.ndarray
-    K: np.ndarray  # at the reduction tensions
-    K_E: np.ndarray  # elastic part
-    K_G: np.ndarray  # (g, r, r) per unit tension of each group
-    tensions: np.ndarray  # (g,) [N] the reduction tensions
-    groups: tuple[str, ...]
-    fixed_interface_hz: np.ndarray
-    checks: dict = field(default_factory=dict)
-    xyz: np.ndarray | None = None  # (n, 3) equilibrium node positions [m]
-    node_mass: np.ndarray | None = None  # (n,) lumped translational mass per node [kg]
-    # the line regulated at other tensions (see craig_bampton's ``regulated``): tension
-    # scales (s,), ascending with 1 among them, the reduced K less the droppers' tangent
-    # and the reduced M there (s, r, r), and the droppers (solvers.regulated)
-    sample_scales: np.ndarray | None = None
-    K_samples: np.ndarray | None = None
-    M_samples: np.ndarray | None = None
-    droppers: Droppers | None = None
-
-    @property
-    def size(self) -> int:
-        return self.M.shape[0]
-
-    def tension_scale(self, tensions) -> float:
-        """The overall scale of group ``tensions`` [N] against the reduction tensions (their
-        sums' ratio; all ratios are equal for a uniform rescaling)."""
-        return float(np.sum(tensions) / np.sum(self.tensions))
-
-    def _sampled_K(self, scale: float, use=None) -> np.ndarray:
-        """The regulated stiffness at tension ``scale`` from the samples ``use`` (indices;
-        default all): see :mod:`solvers.regulated`."""
-        K = np.tensordot(weights(self.sample_scales, scale, use), self.K_samples, axes=1)
-        if self.droppers is not None:
-            K = K + self.droppers.interpolated(self.sample_scales, scale, use)
-        return K
-
-    def _sampled_M(self, scale: float, use=None) -> np.ndarray:
-        return np.tensordot(weights(self.sample_scales, scale, use), self.M_samples, axes=1)
-
-    def _sample_K(self, i: int) -> np.ndarray:
-        K = self.K_samples[i]
-        return K if self.droppers is None else K + self.droppers.at_sample(i)
-
-    def interpolation_check(self, f_max: float) -> float:
-        """Leave-one-out estimate of the tension interpolation's error: each inner sample
-        predicted from the others (twice the spacing there) against its own reduced
-        matrices; the largest relative error of the free-interface frequencies in
-        (0, ``f_max``] Hz. The body itself interpolates between all samples, so its error
-        is smaller (a cubic's error goes as the spacing to the fourth power)."""
-        import scipy.linalg as la
-
-        def band(K, M):
-            lam = la.eigh(K, M, eigvals_only=True)
-            f = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
-            return f[(f > 0) & (f <= f_max)]
-
-        worst = 0.0
-        for i in range(1, len(self.sample_scales) - 1):
-            s = self.sample_scales[i]
-            rest = np.delete(np.arange(len(self.sample_scales)), i)
-            want = band(self._sample_K(i), self.M_samples[i])
-            got = band(self._sampled_K(s, rest), self._sampled_M(s, rest))
-            n = min(len(want), len(got))
-            if n:
-                worst = max(worst, float(np.max(np.abs(got[:n] / want[:n] - 1))))
-        return worst
-
-    def stiffness(self, tensions=None) -> np.ndarray:
-        """Reduced stiffness at group ``tensions`` [N] (default: as reduced).
-
-        ``K_E + sum_g T_g K_G,g`` (the equilibrium's geometry kept); a body with regulated
-        samples interpolates them at the overall scale, and the groups' deviations from
-        that scale enter through ``K_G``."""
-        if tensions is None:
-            return self.K
-        t = np.asarray(tensions, float)
-        if self.sample_scales is None:
-            return self.K_E + np.tensordot(t, self.K_G, axes=1)
-        s = self.tension_scale(t)
-        return self._sampled_K(s) + np.tensordot(t - s * self.tensions, self.K_G, axes=1)
-
-    def mass(self, tensions=None) -> np.ndarray:
-        """Reduced mass at group ``tensions`` [N]: ``M``, or for a body with regulated
-        samples their interpolation (the droppers' lengths, so their mass, change)."""
-        if tensions is None or self.sample_scales is None:
-            return self.M
-        return self._sampled_M(self.tension_scale(tensions))
-
-    def frequencies(self, tensions=None, fixed: np.ndarray | None = None) -> np.ndarray:
-        """Free-interface natural frequencies [Hz] of the reduced body; ``fixed``: reduced
-        coordinates to hold (e.g. the interface)."""
-        import scipy.linalg as la
-
-        K, M = self.stiffness(tensions), self.mass(tensions)
-        keep = np.ones(self.size, bool)
-        if fixed is not None:
-            keep[fixed] = False
-        lam = la.eigh(K[np.ix_(keep, keep)], M[np.ix_(keep, keep)], eigvals_only=True)
-        return np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
-
-    def rayleigh_damping(self, ratio: float = 0.02, f1: float | None = None,
-                         f2: float | None = None) -> np.ndarray:
-        """Rayleigh damping ``a M + b K`` with ``ratio`` of critical at f1 and f2 [Hz]
-        (default: the first and last free-interface frequency); between them the ratio is
-        lower (:func:`rayleigh_ratio`)."""
-        f = self.frequencies()
-        f = f[f > 0]
-        a, b = rayleigh_coefficients(ratio, f1 or f[0], f2 or f[-1])
-        return a * self.M + b * self.K
-
-
-def rayleigh_coefficients(ratio: float, f1: float, f2: float) -> tuple[float, float]:
-    """``(a, b)`` of ``C = a M + b K`` with ``ratio`` of critical damping at f1, f2 [Hz]."""
-    w1, w2 = 2 * np.pi * f1, 2 * np.pi * f2
-    return 2 * ratio * w1 * w2 / (w1 + w2), 2 * ratio / (w1 + w2)
-
-
-def rayleigh_ratio(a: float, b: float, f) -> np.ndarray:
-    """Damping ratio of ``a M + b K`` at frequencies ``f`` [Hz]: ``a / 2w + b w / 2``
-    (lowest, ``sqrt(a b)``, at ``w = sqrt(a / b)``)."""
-    w = 2 * np.pi * np.asarray(f, float)
-    return a / (2 * w) + b * w / 2
 
 
 def interface_dofs(model: Model, nodes, components=(0, 2)) -> np.ndarray:
@@ -232,7 +103,7 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     in 1/scale); their fixed-interface modes below ``scale_band`` join the basis, and their
     reduced K and M are stored (``sample_scales``, ``K_samples`` less the droppers'
     tangent, ``M_samples``, ``droppers``) and interpolated by :meth:`ReducedBody.stiffness`
-    (:mod:`solvers.regulated`). ``K_E`` and ``K_G`` stay those at ``T`` (the affine form
+    (:mod:`catenary_io.body`). ``K_E`` and ``K_G`` stay those at ``T`` (the affine form
     exporters write). ``samples``: those regulated lines' matrices when already built
     (:func:`solvers.regulated.regulated_samples`)."""
     t0 = time.perf_counter()
@@ -506,7 +377,7 @@ def _sampled(T: np.ndarray, K_r: np.ndarray, M_r: np.ndarray, opt: ReductionOpti
     asm, rows, state = opt.droppers
     # the reduction tension itself (its matrices are projected already: None)
     at = sorted([(1.0, None, None, state)] + list(opt.samples), key=lambda x: x[0])
-    drops = Droppers.build(T, rows, asm, [st for *_, st in at])
+    drops = build_droppers(T, rows, asm, [st for *_, st in at])
     return dict(sample_scales=np.array([x for x, *_ in at]),
                 K_samples=np.array([(K_r if A is None else _project(T, A))
                                     - drops.at_sample(i) for i, (_, A, _, _) in enumerate(at)]),

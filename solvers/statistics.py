@@ -13,11 +13,11 @@ steady arms (supports) inside the analysis section, over the whole run, unfilter
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
+# the statistics' data type lives with the data types; imported here as well, its old home
+from catenary_io.contact import QUANTITIES, ContactStatistics  # noqa: F401
 from catenary_io.errors import InputError
 from solvers.interaction import InteractionResult
 
@@ -34,28 +34,6 @@ def lowpass(signal: np.ndarray, dt: float, cutoff: float = 20.0, order: int = 4)
     if len(signal) <= 3 * (2 * len(sos) + 1):
         raise InputError("the record is too short to filter")
     return sosfiltfilt(sos, signal)
-
-
-@dataclass(frozen=True)
-class ContactStatistics:
-    """The eight EN 50318 quantities of one pantograph (N, mm, %)."""
-
-    pantograph: str
-    speed_kmh: float
-    mean: float
-    std: float
-    stat_max: float
-    stat_min: float
-    max: float
-    min: float
-    uplift_mm: float
-    loss_percent: float
-    analysis: tuple[float, float]
-    samples: int
-    filter: str
-
-    def as_dict(self) -> dict:
-        return asdict(self)
 
 
 def statistics(result: InteractionResult, pan: int = 0) -> ContactStatistics:
@@ -81,9 +59,3 @@ def statistics(result: InteractionResult, pan: int = 0) -> ContactStatistics:
         loss_percent=float(np.mean(tr.force[sel] <= 0.0) * 100), analysis=(a, b),
         samples=int(sel.sum()), filter=f"{FILTER}, {s.filter_hz:g} Hz")
 
-
-QUANTITIES = (("mean", "mean contact force Fm", "N"), ("std", "standard deviation", "N"),
-              ("stat_max", "statistical max Fm + 3 sigma", "N"),
-              ("stat_min", "statistical min Fm - 3 sigma", "N"), ("max", "actual max", "N"),
-              ("min", "actual min", "N"), ("uplift_mm", "max uplift at support", "mm"),
-              ("loss_percent", "contact loss", "%"))
