@@ -3,6 +3,14 @@
     python benchmarks/chain_interaction.py               # DSA380 at 200 km/h across the
                                                          # first overlap, chain cap 2000
     python benchmarks/chain_interaction.py --fmax 30 --f-cut 75 --speed 200
+    python benchmarks/chain_interaction.py --fmax 40 --exact-contact-wire   # the body
+                                           # recipe of the README (modes to 100 Hz)
+
+Measured (2026-12-17, defaults, load 3-10 on 2 cores): the chain of 7 bodies (8 228
+coordinates, largest 1 408) against the full engine (38 830 DOF) over 128-448 m: mean
++0.01 %, sigma -1.6 %, statistical max -0.6 % and min +3.0 %, max +1.2 %, min +8.8 %,
+uplift +0.3 %; 5.3 s against 40.6 s per simulated second, but 2 279 s of set-up for the
+chain (the dense eigensolve of 8 228 coordinates at that load; reduction 269 s).
 
 The line is form-found once (cached, not timed). The full engine runs the linearised line
 (every free DOF, banded). The chain is the line cut into Craig-Bampton bodies of at most
@@ -41,6 +49,8 @@ def main() -> None:
     ap.add_argument("--f-cut", type=float, default=75.0)
     ap.add_argument("--speed", type=float, default=200.0)
     ap.add_argument("--cap", type=int, default=2000)
+    ap.add_argument("--exact-contact-wire", action="store_true",
+                    help="reduce with the contact wire's exact tensioned-beam bending")
     args = ap.parse_args()
 
     from chain_benchmark import _line
@@ -73,7 +83,8 @@ def main() -> None:
     sup = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
     t0 = time.perf_counter()
     chain = reduce_chain(model, static, 2.5 * args.fmax, args.cap, interface_nodes=sup,
-                         attachment_nodes=interaction_attachment(model))
+                         attachment_nodes=interaction_attachment(model),
+                         exact_contact_wire=args.exact_contact_wire)
     t_red = time.perf_counter() - t0
     t0 = time.perf_counter()
     bl = body_line(chain, track_of(line), name="La-Ka chain")
