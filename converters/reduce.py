@@ -68,7 +68,8 @@ def reduce_source(request: ReduceRequest) -> list[str]:
                               components=list(r.interface_components), fmax=r.fmax,
                               mode_factor=r.mode_factor, preload=r.preload,
                               tension_range=r.tension_range,
-                              attachment_roles=r.attachment_roles)
+                              attachment_roles=r.attachment_roles,
+                              exact_contact_wire=r.exact_contact_wire)
         return [f"body: {nastran_summary(body)}", f"wrote {r.output}"]
     if r.kind == "chain":
         from converters.chain import CHAIN_ATTACHMENT_ROLES, chain_summary, reduce_line_chain
@@ -420,7 +421,7 @@ def nastran_summary(body) -> str:
 def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
                    components=(3,), fmax: float = 30.0, mode_factor: float = 2.5,
                    attachment_grids=(), preload: Path | None = None, tension_range=(),
-                   attachment_roles=()):
+                   attachment_roles=(), exact_contact_wire: bool = False):
     """Craig-Bampton body from Nastran's own g-set matrices ``KGG`` and ``MGG`` (an OP2 or
     OP4 file, e.g. from a deck written with ``catenary deck --matrices``), with the grids
     and constraints of ``deck``. The g-set is ordered by grid id, six components each;
@@ -474,6 +475,10 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     if preload is not None:
         u, N = nastran_preload(Path(preload), model)
         K = (K + geometric_stiffness(asm, u, np.arange(len(N)), N)).tocsr()
+        if exact_contact_wire:  # Nastran's CBEAMs are cubic: the interaction's line is not
+            from solvers.dynamics import contact_wire_bending
+
+            K = (K + contact_wire_bending(model, asm, u, N)).tocsr()
         groups, tensions, KG = tension_groups(model, asm, u, N, free)
         xyz = xyz + u.reshape(-1, 6)[:, :3]
     comps = tuple(int(c) - 1 for c in components)
@@ -491,19 +496,23 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     if preload is not None:
         source += f" + preload {Path(preload).name}"
     body.checks.update(source=source, fmax_hz=fmax)
-    track = (nastran_track(model, preload, interface_grids) if preload is not None
-             else None)
+    if exact_contact_wire and preload is None:
+        raise InputError("--exact-contact-wire with Nastran matrices needs --preload (the "
+                         "element forces the exact bending depends on)")
+    track = (nastran_track(model, preload, interface_grids, exact=exact_contact_wire)
+             if preload is not None else None)
     write_body(output, body, model.name, track=track)
     return body
 
 
-def nastran_track(model: Model, preload: Path, interface_grids=()):
+def nastran_track(model: Model, preload: Path, interface_grids=(), exact: bool = False):
     """The track of a line that lives in Nastran: the deck's grids, elements and wires
     (``model``, :func:`catenary_io.bdf_read.read_deck`) at the SOL 106 equilibrium of
     ``preload`` (its final displacements), linearised with the deck's own cubic beams, so
     the body of the same run's KGG/MGG carries a pantograph on exactly that model. A deck
     names no steady arms: the ``interface_grids`` on a contact wire stand for them (the
-    spans and the uplift the statistics report)."""
+    spans and the uplift the statistics report). ``exact``: the contact wire's elements
+    are the exact tensioned beams (a body reduced with ``exact_contact_wire``)."""
     import dataclasses
 
     from catenary_io.results import StaticResult
@@ -512,7 +521,7 @@ def nastran_track(model: Model, preload: Path, interface_grids=()):
 
     u, _ = nastran_preload(Path(preload), model)
     static = StaticResult(model.nodes.ids, u.reshape(1, -1, 6), np.ones(1))
-    track = track_of(linearise(model, static, exact_contact_wire=False))
+    track = track_of(linearise(model, static, exact_contact_wire=exact))
     if len(track.support_keys) or not len(interface_grids):
         return track
     keys, xs, names = [], [], []

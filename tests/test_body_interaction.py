@@ -132,8 +132,10 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     150 Hz + residual flexibility; with modes to 80 Hz its own minimum at 250 km/h is
     2.2 % below the full engine's). Then the same line through Nastran-format files, KGG and
     MGG (OP4, the elastic matrices of its cubic beams), the SOL 106 OP2 of its equilibrium
-    and its deck: the body reduced from them, with the track from the deck and the OP2,
-    within 2 % of the full engine on the same cubic-beam line."""
+    and its deck: the body reduced from them (their cubic beams corrected to the exact
+    contact-wire bending, --exact-contact-wire), with the track from the deck and the
+    OP2, within 2 % of the full engine. (The cubic body to 100 Hz against the full engine
+    on the same cubic line: the minimum 4.7 % high at 250 km/h.)"""
     from catenary_io.bdf_read import read_deck
     from converters.en50318 import SPEEDS, reference_model
     from converters.reduce import nastran_track, reduce_nastran
@@ -154,10 +156,9 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     kgg, op2, deck = nastran_files(model, static, tmp_path)
     nas = reduce_nastran(kgg, deck, tmp_path / "nastran.h5",
                          interface_grids=_supports(model), fmax=40.0, attachment_grids=attach,
-                         preload=op2)
-    track = nastran_track(read_deck(deck).model, op2, _supports(model))
-    cubic = _stats(linearise(model, static, exact_contact_wire=False), SPEEDS)
-    _within(_stats(body_line(nas, track), SPEEDS), cubic, 0.02)
+                         preload=op2, exact_contact_wire=True)
+    track = nastran_track(read_deck(deck).model, op2, _supports(model), exact=True)
+    _within(_stats(body_line(nas, track), SPEEDS), full, 0.02)
 
 
 def test_reduce_then_simulate_on_the_command_line(tmp_path):
