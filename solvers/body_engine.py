@@ -177,8 +177,8 @@ def _observation(bodies, maps, n: int, keys: np.ndarray, name: str, dense: bool)
 
 
 def body_line(source, track: Track, *, name: str = "") -> BodyLine:
-    """The body (:class:`solvers.reduction.ReducedBody`) or chain
-    (:class:`solvers.chain.Chain`) ``source`` with its ``track``."""
+    """The body (:class:`catenary_io.body.ReducedBody`) or chain
+    (:class:`catenary_io.body.Chain`) ``source`` with its ``track``."""
     chain = hasattr(source, "bodies")
     if chain:
         maps, n, _ = source.coordinate_map()

@@ -41,6 +41,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 from scipy.linalg.lapack import dpbtrs
 
+from catenary_io.body import rayleigh_coefficients
 from catenary_io.errors import InputError, SolverError
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
@@ -135,12 +136,6 @@ class LinearLine:
     def spans(self) -> np.ndarray:
         """Support abscissae of the line (sorted, unique) [m]."""
         return np.unique(np.round(self.support_x, 6))
-
-
-def rayleigh_coefficients(ratio: float, f1: float, f2: float) -> tuple[float, float]:
-    """``(a, b)`` of ``C = a M + b K`` with ``ratio`` of critical damping at f1 and f2 [Hz]."""
-    w1, w2 = 2 * math.pi * f1, 2 * math.pi * f2
-    return 2 * ratio * w1 * w2 / (w1 + w2), 2 * ratio / (w1 + w2)
 
 
 def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None = None,
