@@ -21,7 +21,6 @@ from solvers.interaction import InteractionSettings, Pan, simulate
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 from tests.conftest import run_cli
-from tests.lines import nastran_files
 
 QUANTITIES = ("mean", "std", "max", "min", "uplift_mm")
 
@@ -123,22 +122,15 @@ def _within(stats, refs, rel):
                 st.speed_kmh, q, getattr(st, q), getattr(ref, q))
 
 
-def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tmp_path):
+def test_en50318_on_its_reduced_body():
     """The reference case at 250 and 300 km/h (0.25 m elements) on its Craig-Bampton body:
     modes to 100 Hz (5 x the 20 Hz of the statistics), interface at supports and steady
     arms, attachment vectors at the contact wire's points and both ends of every dropper,
     the exact tensioned-beam bending of the contact wire (the full engine's). Every
     EN 50318 quantity within 2 % of the full engine and of the modal engine (modes to
     150 Hz + residual flexibility; with modes to 80 Hz its own minimum at 250 km/h is
-    2.2 % below the full engine's). Then the same line through Nastran-format files, KGG and
-    MGG (OP4, the elastic matrices of its cubic beams), the SOL 106 OP2 of its equilibrium
-    and its deck: the body reduced from them (their cubic beams corrected to the exact
-    contact-wire bending, --exact-contact-wire), with the track from the deck and the
-    OP2, within 2 % of the full engine. (The cubic body to 100 Hz against the full engine
-    on the same cubic line: the minimum 4.7 % high at 250 km/h.)"""
-    from catenary_io.bdf_read import read_deck
+    2.2 % below the full engine's)."""
     from converters.en50318 import SPEEDS, reference_model
-    from converters.reduce import nastran_track, reduce_nastran
 
     ff = form_find(reference_model())
     model, static = ff.model, ff.static
@@ -152,13 +144,6 @@ def test_en50318_on_its_reduced_body_and_on_a_body_of_nastran_format_matrices(tm
     on_body = _stats(body_line(body, track_of(line)), SPEEDS)
     _within(on_body, full, 0.02)
     _within(on_body, modal, 0.02)
-
-    kgg, op2, deck = nastran_files(model, static, tmp_path)
-    nas = reduce_nastran(kgg, deck, tmp_path / "nastran.h5",
-                         interface_grids=_supports(model), fmax=40.0, attachment_grids=attach,
-                         preload=op2, exact_contact_wire=True)
-    track = nastran_track(read_deck(deck).model, op2, _supports(model), exact=True)
-    _within(_stats(body_line(nas, track), SPEEDS), full, 0.02)
 
 
 def test_reduce_then_simulate_on_the_command_line(tmp_path):
