@@ -41,18 +41,20 @@ def _line_and_body(design, f_max, exact=False):
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    """EN 50318 in 5 spans of 1 m elements, its body to 50 Hz, and the body's file."""
-    model, _, line, body = _line_and_body(en50318(5).with_changes(element_length=1.0), 50.0)
+    """EN 50318 in 5 spans of 1 m elements, its body for a pantograph run (modes to
+    100 Hz, the exact contact-wire bending), and the body's file."""
+    model, _, line, body = _line_and_body(en50318(5).with_changes(element_length=1.0), 100.0,
+                                          exact=True)
     path = tmp_path_factory.mktemp("body") / "body.h5"
     write_body(path, body, model.name, track=track_of(line))
     return model, line, body, path
 
 
 def test_two_pantographs_on_a_body_follow_the_full_engine_on_a_short_line(short):
-    """Two pantographs 60 m apart: the same statistics for each within a few per cent
-    on a 5-span line (1 m elements, so the full engine's exact wire elements and the
-    body's cubic ones differ most), and the body file read back runs the same numbers
-    as the body in memory."""
+    """Two pantographs 60 m apart on a 5-span line: every EN 50318 quantity of each within
+    2 % of the full engine (measured: 0.9 %; the same body to 50 Hz with cubic bending had
+    the trailing pantograph's sigma 8 % and minimum 52 % low), and the body file read back
+    runs the same numbers as the body in memory."""
     model, line, body, path = short
     pan = read_pantograph("en50318")
     pans = [Pan(pan, 0.0, "leading"), Pan(pan, 60.0, "trailing")]
@@ -63,9 +65,7 @@ def test_two_pantographs_on_a_body_follow_the_full_engine_on_a_short_line(short)
     for i in range(2):
         np.testing.assert_allclose(on_file.pans[i].force, mem.pans[i].force, rtol=0,
                                    atol=1e-9)
-        st, ref = statistics(mem, i), statistics(full, i)
-        assert st.mean == pytest.approx(ref.mean, rel=0.005)
-        assert st.std == pytest.approx(ref.std, rel=0.08)
+        _within([statistics(mem, i)], [statistics(full, i)], 0.02)
     assert mem.info["engine"] == "body" and mem.info["dof"] == body.size
 
 
