@@ -344,6 +344,11 @@ def attributes(obj) -> dict:
     except H5_ERRORS as exc:
         raise FormatError(Problem(f"the attributes of '{obj.name}' cannot be listed "
                                   f"({_short(exc)})", str(obj.file.filename))) from None
+    odd = [k for k in names if not isinstance(k, str)]
+    if odd:  # h5py hands back a name it cannot decode as bytes
+        raise FormatError(Problem(f"attribute name {odd[0]!r} of '{obj.name}' is not UTF-8 "
+                                  "text (a damaged file?)", str(obj.file.filename),
+                                  field=obj.name))
     return {k: attribute(obj, k) for k in names}
 
 
