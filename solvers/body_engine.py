@@ -192,12 +192,11 @@ def body_line(source, track: Track, *, name: str = "") -> BodyLine:
     name = name or track.model or "body"
     keys = track.keys()
     O = _observation(bodies, maps, n, keys, name, dense=not chain)
-    row = {int(k): i for i, k in enumerate(keys)}
-
     def rows(k):
-        k = np.asarray(k)
-        return np.vectorize(lambda v: row.get(int(v), -1), otypes=[np.int64])(k) \
-            if k.size else k.astype(np.int64)
+        """Rows of ``O`` of the keys ``k`` (``keys`` is sorted and holds every key >= 0)."""
+        k = np.asarray(k, np.int64)
+        at = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
+        return np.where((k >= 0) & (keys[at] == k), at, -1)
 
     n_d = len(track.N0)
     Dobs = sp.csc_matrix((track.dropper_value, (rows(track.dropper_keys),
@@ -274,19 +273,9 @@ def _modes(K, M, f_cut):
         raise InputError(Problem(f"a chain of {K.shape[0]} coordinates is integrated in its "
                                  "modes below a cut-off: give one (the modal engine, "
                                  "--engine modal --f-cut HZ)", field="--f-cut"))
-    from solvers.modes import eigen_by_parts
+    from solvers.modes import modes_below
 
-    parts = eigen_by_parts(K.tocsc(), M.tocsc(), -1.0, hi)
-    lam = np.concatenate([v for _, v, _ in parts]) if parts else np.zeros(0)
-    psi = np.zeros((K.shape[0], len(lam)))
-    col = 0
-    for dofs, vals, vecs in parts:
-        psi[dofs, col:col + len(vals)] = vecs
-        col += len(vals)
-    order = np.argsort(lam, kind="stable")
-    lam, psi = lam[order], psi[:, order]
-    psi /= np.sqrt(np.einsum("ik,ik->k", psi, M @ psi))
-    return lam, psi
+    return modes_below(K, M, hi)
 
 
 def _factor(K, name: str):

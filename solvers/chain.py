@@ -335,19 +335,10 @@ def _reduce_piece(model, asm, u, piece: Piece, owner, index, lam, local, attach,
 def chain_modes(chain: Chain, f_max: float) -> tuple[np.ndarray, np.ndarray]:
     """Natural frequencies [Hz] below ``f_max`` of the joined chain and its mode shapes in
     the assembled coordinates ``(n, modes)``, mass-normalised."""
-    from solvers.modes import eigen_by_parts
+    from solvers.modes import modes_below
 
     K, M = chain.assemble()
-    parts = eigen_by_parts(K.tocsc(), M.tocsc(), -1.0, (2 * np.pi * f_max) ** 2)
-    lam = np.concatenate([v for _, v, _ in parts]) if parts else np.zeros(0)
-    q = np.zeros((K.shape[0], len(lam)))
-    col = 0
-    for dofs, vals, vecs in parts:
-        q[dofs, col:col + len(vals)] = vecs
-        col += len(vals)
-    order = np.argsort(lam, kind="stable")
-    lam, q = lam[order], q[:, order]
-    q /= np.sqrt(np.einsum("ik,ik->k", q, M @ q))
+    lam, q = modes_below(K, M, (2 * np.pi * f_max) ** 2)
     keep = lam > 0
     return np.sqrt(lam[keep]) / (2 * np.pi), q[:, keep]
 

@@ -47,7 +47,7 @@ from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers import tension_beam as tb
 from solvers.assembly import element_dofs, element_frames, internal_force, prepare, scatter
-from solvers.modes import eigen_by_parts, rcm_band
+from solvers.modes import modes_below, rcm_band
 from solvers.tension_beam import KH_MIN, shape_functions
 
 log = logging.getLogger(__name__)
@@ -446,14 +446,7 @@ class ModalEngine:
         self.line, self.integ = line, integ
         K, M = line.K.tocsc(), line.M.tocsc()
         hi = (2 * math.pi * f_cut) ** 2
-        parts = eigen_by_parts(K, M, -1.0, hi)
-        lam = np.concatenate([vals for _, vals, _ in parts]) if parts else np.zeros(0)
-        phi = np.zeros((K.shape[0], len(lam)))
-        start = 0
-        for dofs, vals, vec in parts:
-            phi[dofs, start:start + len(vals)] = vec
-            start += len(vals)
-        phi /= np.sqrt(np.einsum("ik,ik->k", phi, M @ phi))
+        lam, phi = modes_below(K, M, hi)
         if np.any(lam <= 0):
             raise SolverError("the prestressed line has a non-positive eigenvalue: unstable "
                               "or unrestrained")

@@ -267,6 +267,22 @@ def _band(shifts, lo, hi, n_lo, n_hi, tol, slice_modes, depth, found):
 
 
 @threads.limited()
+def modes_below(K: sp.spmatrix, M: sp.spmatrix, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues below ``hi`` [(rad/s)^2] of a sparse ``(K, M)`` (all parts,
+    :func:`eigen_by_parts`), ascending, and the shapes ``(n, modes)``, mass-normalised."""
+    parts = eigen_by_parts(K.tocsc(), M.tocsc(), -1.0, hi)
+    lam = np.concatenate([v for _, v, _ in parts]) if parts else np.zeros(0)
+    q = np.zeros((K.shape[0], len(lam)))
+    col = 0
+    for dofs, vals, vecs in parts:
+        q[dofs, col:col + len(vals)] = vecs
+        col += len(vals)
+    order = np.argsort(lam, kind="stable")
+    lam, q = lam[order], q[:, order]
+    q /= np.sqrt(np.einsum("ik,ik->k", q, M @ q))
+    return lam, q
+
+
 def start_vector(n: int) -> np.ndarray:
     """ARPACK's start vector, the same every run (scipy otherwise draws it from the OS's
     entropy, so mode signs and near-equal modes changed between runs of the same input)."""
