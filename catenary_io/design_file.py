@@ -170,15 +170,15 @@ def _origin(toml: TomlFile) -> Origin:
 
 
 def _preset(r: _Reader, data: dict) -> LineDesign | None:
-    from catenary_io.presets import PRESETS
+    from catenary_io.presets import line_names, named_design
 
     if "preset" not in data:
         return None
     name = data["preset"]
-    if isinstance(name, str) and name in PRESETS:
-        return PRESETS[name]()
-    r.bad(f"unknown preset {shown(name)} (known: {', '.join(PRESETS)})", "preset")
-    return None
+    design = named_design(name) if isinstance(name, str) else None
+    if design is None:
+        r.bad(f"unknown preset {shown(name)} (known: {', '.join(line_names())})", "preset")
+    return design
 
 
 def _limits(r: _Reader, table) -> DesignLimits:

@@ -38,24 +38,25 @@ READERS = {".csv": _read_survey, ".survey": _read_survey, ".toml": _read_design,
 
 def read_model(path: str | Path) -> Model:
     """Read a model from a survey (``.csv``), design (``.toml``) or Nastran deck (``.bdf``,
-    ``.dat``, ``.nas``) file, or a preset name.
+    ``.dat``, ``.nas``) file, or a line's name.
 
-    A name without a file behind it that matches a preset (``en50318``, ``re200``, ...)
-    gives that preset's model.
+    A name without a file behind it that names an example or preset (``laka``,
+    ``en50318``, ``re200``, ...) gives that line's model.
     """
-    from catenary_io.presets import PRESETS
+    from catenary_io.presets import line_names, named_design
 
     path = Path(path)
-    if not path.exists() and str(path) in PRESETS:
+    design = None if path.exists() else named_design(str(path))
+    if design is not None:
         from catenary_io.design import generate
         from catenary_io.mesh import build_model
 
-        return build_model(generate(PRESETS[str(path)]()))
+        return build_model(generate(design))
     reader = READERS.get(path.suffix.lower())
     if reader is None:
         raise InputError(Problem(f"unknown file type '{path.suffix}' (known: "
-                                 f"{', '.join(READERS)}, or a preset name: "
-                                 f"{', '.join(PRESETS)})", str(path)))
+                                 f"{', '.join(READERS)}, or a line's name: "
+                                 f"{', '.join(line_names())})", str(path)))
     if not path.exists():
         raise InputError(Problem("file not found", str(path)))
     return reader(path)

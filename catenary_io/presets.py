@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from catenary_io.design import LineDesign, StitchDesign
-from catenary_io.errors import InputError
 
 EN50318_SRC = ("EN 50318:2002 Annex A reference catenary, as widely reproduced [S]; "
                "values marked [U] are not given there")
@@ -123,14 +122,6 @@ PRESETS: dict[str, Callable[..., LineDesign]] = {
 }
 
 
-def preset(name: str) -> LineDesign:
-    """The preset design called ``name`` (``en50318``, ``benchmark``, ``re200``, ...)."""
-    try:
-        return PRESETS[name]()
-    except KeyError:
-        raise InputError(f"unknown preset '{name}' (known: {', '.join(PRESETS)})") from None
-
-
 # Synthetic lines for the examples. The seed's survey is not available: these have its
 # shape (primer section 4), not its data.
 LAKA_SPANS = (63, 65, 62.5, 67, 64, 60.5, 66, 68, 70, 74.9, 62, 65, 58, 52, 45, 45, 48, 55,
@@ -165,3 +156,15 @@ def single_section() -> LineDesign:
 
 EXAMPLES: dict[str, Callable[[], LineDesign]] = {"laka": laka_re200,
                                                   "single-section": single_section}
+
+
+def named_design(name: str) -> LineDesign | None:
+    """The example or preset design called ``name`` (``laka``, ``en50318``, ``re200``,
+    ...), or ``None`` when no line has that name: the one place a name becomes a line."""
+    factory = {**EXAMPLES, **PRESETS}.get(name)
+    return factory() if factory is not None else None
+
+
+def line_names() -> tuple[str, ...]:
+    """Every name :func:`named_design` knows."""
+    return (*EXAMPLES, *PRESETS)

@@ -17,9 +17,10 @@ import numpy as np
 
 from catenary_io.errors import InputError
 from catenary_io.model import Model
-from converters.reduce import DEFAULT_ROLES, damping_checks, equilibrium, write_consumers
+from converters.reduce import DEFAULT_ROLES, damping_checks, write_consumers
 from converters.simulate import TRACK_FILE
 from solvers.body_engine import CONTACT_POINT_ROLES, interaction_attachment
+from solvers.formfinding import equilibrium
 
 #: the chain's attachment vectors by default (:func:`interaction_attachment`)
 CHAIN_ATTACHMENT_ROLES = CONTACT_POINT_ROLES

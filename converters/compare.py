@@ -16,6 +16,7 @@ import numpy as np
 
 from catenary_io.errors import InputError, Problem
 from catenary_io.results import ModesResult, StaticResult
+from solvers.mac import mac_matrix, pair_modes
 
 
 @dataclass
@@ -72,23 +73,6 @@ def _common(a_ids, b_ids, what="node"):
         raise InputError(Problem(f"the results share no {what} ids: they are not of the same "
                                  "model"))
     return common, ia, ib
-
-
-def mac_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """MAC between the columns of ``a`` (n, ka) and ``b`` (n, kb)."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    num = (a.T @ b) ** 2
-    den = np.outer(np.einsum("ij,ij->j", a, a), np.einsum("ij,ij->j", b, b))
-    return num / np.maximum(den, 1e-300)
-
-
-def pair_modes(mac: np.ndarray) -> list[tuple[int, int, float]]:
-    """Pairs (i, j, MAC) maximising the total MAC (Hungarian algorithm)."""
-    from scipy.optimize import linear_sum_assignment
-
-    rows, cols = linear_sum_assignment(-mac)
-    return sorted((int(i), int(j), float(mac[i, j])) for i, j in zip(rows, cols, strict=True))
 
 
 def compare_modes(a: ModesResult, b: ModesResult, dofs=(0, 1, 2, 3, 4, 5),

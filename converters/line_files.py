@@ -23,10 +23,11 @@ def design_survey(source: str, output: str | Path, *, spans: str | None = None,
     from catenary_io.design import generate, layout_sections, parse_spans
     from catenary_io.design_file import read_design
     from catenary_io.mesh import build_model
-    from catenary_io.presets import PRESETS, preset
+    from catenary_io.presets import named_design
     from catenary_io.survey import write_survey
 
-    line = preset(source) if source in PRESETS else read_design(source)
+    line = None if Path(source).exists() else named_design(source)
+    line = line if line is not None else read_design(source)
     changes = {"spans": parse_spans(spans) if spans else None, "stagger": stagger,
                "element_length": element_length, "name": name or None}
     line = line.with_changes(**{k: v for k, v in changes.items() if v is not None})

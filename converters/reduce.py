@@ -119,6 +119,7 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     pantograph on it. Returns the body.
     """
     from solvers.assembly import prepare
+    from solvers.formfinding import equilibrium
     from solvers.modes import EigenRequest, solve_modes
     from solvers.reduction import craig_bampton, interface_dofs
 
@@ -197,21 +198,6 @@ def write_consumers(model: Model, body, damping: np.ndarray, *, mbdyn: Path | No
         write_sid(sid, body, pos, anchors, damping, title=title)
 
 
-def equilibrium(model: Model, static=None):
-    """``(model, static)``: the line form-found (when it has survey points) or solved
-    statically, unless ``static`` is given already."""
-    if static is not None:
-        return model, static
-    if len(model.points):
-        from solvers.formfinding import form_find
-
-        ff = form_find(model)
-        return ff.model, ff.static
-    from solvers.statics import solve_static
-
-    return model, solve_static(model)
-
-
 def damping_checks(ratio: float, band: tuple[float, float]) -> dict:
     """What Rayleigh damping of ``ratio`` at the two frequencies of ``band`` [Hz] gives
     across the band: its coefficients, and its lowest ratio and where (between them)."""
@@ -271,7 +257,7 @@ def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
       points, the body's deflection there against the full tangent solution."""
     import scipy.linalg as la
 
-    from converters.compare import mac_matrix, pair_modes
+    from solvers.mac import mac_matrix, pair_modes
     from solvers.modes import tangent_system
     from solvers.reduction import static_deflection_check
 

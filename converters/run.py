@@ -111,22 +111,16 @@ class Project:
         return getattr(self, key)
 
 
-def _designs() -> dict:
-    """Every line known by name: the examples and the presets."""
-    from catenary_io.presets import EXAMPLES, PRESETS
-
-    return {**EXAMPLES, **PRESETS}
-
-
 def _load_line(spec: str, base: Path):
     """``(survey, model)`` of an example or preset name or a line file under ``base``."""
     from catenary_io.design import generate
     from catenary_io.formats import read_model
     from catenary_io.mesh import build_model, model_to_survey
+    from catenary_io.presets import named_design
 
-    designs = _designs()
-    if spec in designs:
-        survey = generate(designs[spec]())
+    design = named_design(spec)
+    if design is not None:
+        survey = generate(design)
         return survey, build_model(survey)
     model = read_model(base / spec)
     return model_to_survey(model), model
@@ -213,12 +207,14 @@ class _ProjectCheck:
             self.bad("expected the name of an example or preset, or a file, in quotes",
                      "line")
             return None, None
-        known = _designs()
-        if spec in known:
-            return spec, _design_extent(known[spec]())
+        from catenary_io.presets import line_names, named_design
+
+        design = named_design(spec)
+        if design is not None:
+            return spec, _design_extent(design)
         file = self.base / spec
         if not _is_file(file):
-            self.bad(f"'{spec}' is neither an example or preset ({', '.join(known)}) nor a "
+            self.bad(f"'{spec}' is neither an example or preset ({', '.join(line_names())}) nor a "
                      f"file (looked for {file})", "line")
         elif file.suffix.lower() not in READERS:
             self.bad(f"'{spec}': unknown file type (known: {', '.join(READERS)})", "line")
@@ -470,7 +466,7 @@ def deck_stage(project: Project, ctx: RunContext) -> StageOutput:
 
 def _interaction_settings(project: Project, line):
     """The first speed's settings over the project's interaction range."""
-    from solvers.interaction import InteractionSettings
+    from catenary_io.contact import InteractionSettings
 
     rng = project.interaction_range
     if rng == "overlap":
@@ -508,8 +504,8 @@ def interaction_stage(project: Project, ctx: RunContext) -> StageOutput:
 
 def en50318_stage(project: Project, ctx: RunContext) -> StageOutput:
     """The EN 50318:2002 reference case against its ranges."""
+    from catenary_io.contact import InteractionSettings
     from converters.en50318 import reference_case
-    from solvers.interaction import InteractionSettings
 
     folder = ctx.folder / "en50318"
     ctx.en50318 = rep = reference_case(InteractionSettings(speed_kmh=250), output=folder)

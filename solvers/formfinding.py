@@ -93,6 +93,26 @@ def _targets(model: Model):
     return sel, pts.node[sel], pts.xyz[sel, 2]
 
 
+def has_targets(model: Model) -> bool:
+    """Whether ``model`` is to be form-found: it has target heights (contact-wire survey
+    points at droppers, messenger points at elastic supports) and no unstressed lengths
+    of its own (lengths a deck or model file gives are taken as they are)."""
+    return model.unstressed_length is None and bool(np.any(_targets(model)[0]))
+
+
+def equilibrium(model: Model, static: StaticResult | None = None,
+                settings: NonlinearSettings | None = None) -> tuple[Model, StaticResult]:
+    """``(model, static)``: the line's static equilibrium, decided in one place for every
+    stage that needs it: form-found when :func:`has_targets`, else solved at the lengths it
+    has; ``static`` given already is taken as it is."""
+    if static is not None:
+        return model, static
+    if has_targets(model):
+        ff = form_find(model, settings=settings)
+        return ff.model, ff.static
+    return model, solve_static(model, settings)
+
+
 def form_find(model: Model, *, tol: float = 1e-5, max_iter: int = 20,
               settings: NonlinearSettings | None = None) -> FormFindingResult:
     """Find dropper lengths (and elastic-support offsets) that reproduce the target.

@@ -9,7 +9,8 @@ from click.testing import CliRunner
 
 from catenary_io.results import ModesResult
 from converters.cli import cli
-from converters.compare import compare_modes, mac_matrix, pair_modes
+from converters.compare import compare_modes
+from solvers.mac import mac_matrix, pair_modes
 
 
 def synthetic_modes(n_nodes=50, k=8, seed=0):

@@ -60,3 +60,33 @@ def test_laka_example_reaches_targets_with_report():
     assert np.max(np.abs(ff.report.dropper_inclination)) < 0.05
     assert len(ff.report.dropper_force) == 256
     assert EXAMPLES["laka"]().name == model.name
+
+
+def test_every_stage_decides_form_finding_by_one_rule():
+    """A designed line (targets, no lengths of its own) is form-found onto its targets; the
+    same line with the found lengths given is solved at those lengths as it is (a deck's
+    lengths are the user's), and still sits on the targets; a line without targets (no
+    dropper or elastic-support points) is solved statically."""
+    from types import SimpleNamespace
+
+    from solvers.formfinding import equilibrium, has_targets
+
+    model = build_model(generate(en50318(3)))
+    assert has_targets(model)
+    found, static = equilibrium(model)
+    assert found is not model and found.unstressed_length is not None
+    err = contact_wire_dropper_error(SimpleNamespace(model=found, static=static))
+    assert np.max(np.abs(err)) < 1e-5  # form_find's tolerance
+    assert not has_targets(found)
+    again, static2 = equilibrium(found)
+    assert again is found
+    err2 = contact_wire_dropper_error(SimpleNamespace(model=found, static=static2))
+    assert np.max(np.abs(err2)) < 1e-5
+    import dataclasses
+
+    keep = ~np.isin(model.points.role, ["dropper", "support"])
+    bare = model.replace(points=dataclasses.replace(model.points, **{
+        f.name: getattr(model.points, f.name)[keep]
+        for f in dataclasses.fields(model.points)}))
+    assert not has_targets(bare)
+    assert equilibrium(bare)[0] is bare
