@@ -55,12 +55,13 @@ def main() -> None:
 
     from chain_benchmark import _line
 
+    from catenary_io.contact import InteractionSettings, Pan
     from catenary_io.pantograph import read_pantograph
     from converters.run import _overlap_range
     from solvers.body_engine import body_line, interaction_attachment, track_of
     from solvers.chain import reduce_chain
     from solvers.dynamics import linearise
-    from solvers.interaction import InteractionSettings, Pan, make_engine, simulate
+    from solvers.interaction import make_engine, simulate
     from solvers.statistics import statistics
 
     cache = Path(tempfile.gettempdir()) / "catenary-bench-laka.pkl"

@@ -30,9 +30,10 @@ SETTINGS = (("full, converged", "full", 0.25, 5e-4, None),
 
 def _compile_seconds() -> float:
     """Compile both engines' loops on a tiny line (or load them from numba's cache)."""
+    from catenary_io.contact import InteractionSettings, Pan
     from catenary_io.pantograph import read_pantograph
     from solvers.dynamics import linearise
-    from solvers.interaction import InteractionSettings, Pan, simulate
+    from solvers.interaction import simulate
     from solvers.statics import solve_static
     from tests.lines import straight_wire
 
@@ -47,11 +48,12 @@ def _compile_seconds() -> float:
 
 
 def main() -> int:
+    from catenary_io.contact import InteractionSettings, Pan
     from catenary_io.pantograph import read_pantograph
     from converters.en50318 import reference_model
     from converters.simulate import prepare_line
     from solvers.dynamics import Integrator, ModalEngine
-    from solvers.interaction import InteractionSettings, Pan, simulate
+    from solvers.interaction import simulate
     from solvers.statistics import statistics
 
     print(f"time loops compiled or loaded in {_compile_seconds():.1f} s")

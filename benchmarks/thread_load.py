@@ -70,10 +70,10 @@ def child_modes(line: str) -> dict:
 
 def child_sweep(workers: int, old: bool) -> dict:
     """In a fresh process: prepare EN 50318's coarse line, then time the sweep alone."""
+    from catenary_io.contact import InteractionSettings, Pan
     from catenary_io.pantograph import read_pantograph
     from converters import simulate
     from converters.en50318 import reference_model
-    from solvers.interaction import InteractionSettings, Pan
 
     line = simulate.prepare_line(reference_model(0.5))
     pans = [Pan(read_pantograph("en50318"))]

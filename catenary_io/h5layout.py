@@ -59,6 +59,7 @@ INTERACTION = {
     "pantographs/*/force_filtered": ("N", "contact force low-passed as the statistics"),
     "pantographs/*/head": ("m", "pan-head height"),
     "pantographs/*/contacts": ("none", "number of contact wires touched"),
+    "pantographs/*/wire_uplift": ("m", "dynamic uplift of the wire under the contact"),
     "supports/x": ("m", "steady-arm positions along the track"),
     "supports/name": ("none", "steady-arm names"),
     "supports/uplift": ("m", "(time, steady arm) dynamic contact-wire uplift"),

@@ -412,7 +412,7 @@ def dataset(f, name: str, ndim: int | None = None, kind: str | None = None,
     return value
 
 
-def _same_length(f, names: list[str], arrays: list[np.ndarray], axis: list[int]) -> None:
+def same_length(f, names: list[str], arrays: list[np.ndarray], axis: list[int]) -> None:
     sizes = {n: a.shape[k] for n, a, k in zip(names, arrays, axis, strict=True)}
     if len(set(sizes.values())) > 1:
         raise FormatError(Problem("datasets disagree in size: " + ", ".join(
@@ -461,11 +461,11 @@ def _read_static(f) -> StaticResult:
     steps, eids, force = d("load_factors", 1), ids(f, "static/element_ids"), d("axial_force", 2)
     stress = d("axial_stress", 2, finite="nan") if has(f, "static/axial_stress") \
         else np.zeros((0, 0))
-    _same_length(f, ["static/increment", "static/residual"], [inc, res], [0, 0])
-    _same_length(f, ["static/increment_load_factor", "static/increment_converged"],
+    same_length(f, ["static/increment", "static/residual"], [inc, res], [0, 0])
+    same_length(f, ["static/increment_load_factor", "static/increment_converged"],
                  [lf, ok], [0, 0])
-    _same_length(f, ["static/node_ids", "static/displacements"], [node_ids, u], [0, 1])
-    _same_length(f, ["static/load_factors", "static/displacements"], [steps, u], [0, 0])
+    same_length(f, ["static/node_ids", "static/displacements"], [node_ids, u], [0, 1])
+    same_length(f, ["static/load_factors", "static/displacements"], [steps, u], [0, 0])
     refuse_unless(f, u.shape[0] >= 1 and u.shape[2] == 6, "static/displacements",
                   f"is {u.shape}, expected (load steps >= 1, nodes, 6)")
     refuse_unless(f, not force.size or force.shape == (len(steps), len(eids)),
@@ -494,10 +494,10 @@ def _read_modes(f) -> ModesResult:
 
     node_ids, lam, shapes = ids(f, "modes/node_ids"), d("eigenvalues", 1), d("shapes", 3)
     gm, part, eff = d("generalized_mass", 1), d("participation", 2), d("effective_mass", 2)
-    _same_length(f, ["modes/eigenvalues", "modes/shapes", "modes/generalized_mass",
+    same_length(f, ["modes/eigenvalues", "modes/shapes", "modes/generalized_mass",
                      "modes/participation", "modes/effective_mass"],
                  [lam, shapes, gm, part, eff], [0, 0, 0, 0, 0])
-    _same_length(f, ["modes/node_ids", "modes/shapes"], [node_ids, shapes], [0, 1])
+    same_length(f, ["modes/node_ids", "modes/shapes"], [node_ids, shapes], [0, 1])
     refuse_unless(f, shapes.shape[2] == 6, "modes/shapes", f"is {shapes.shape}, expected "
                   "(modes, nodes, 6)")
     for name, value in (("participation", part), ("effective_mass", eff)):
@@ -518,93 +518,10 @@ def _read_formfinding(f) -> dict:
     for k in ("dropper_force", "dropper_length", "dropper_inclination"):
         out[k] = dataset(f, f"formfinding/{k}", 1, "f")
     out["dropper_name"] = dataset(f, "formfinding/dropper_name", 1, "S")
-    _same_length(f, [f"formfinding/{k}" for k in ("dropper_force", "dropper_length",
+    same_length(f, [f"formfinding/{k}" for k in ("dropper_force", "dropper_length",
                                                    "dropper_inclination", "dropper_name")],
                  [out["dropper_force"], out["dropper_length"], out["dropper_inclination"],
                   out["dropper_name"]], [0, 0, 0, 0])
     refuse_unless(f, np.all(out["dropper_length"] > 0), "formfinding/dropper_length",
                   "holds a length not above 0")
     return out
-
-
-INTERACTION_FORMAT = "catenary-interaction"
-INTERACTION_VERSION = 1
-INTERACTION_LAYOUT = """Layout, format ``catenary-interaction`` version 1 (SI units)::
-
-    /                          attrs: format, version, speed_kmh, engine, dt, alpha,
-                               analysis_start, analysis_end, filter, complete, created_by
-    /time                      (t,)   [s]
-    /pantographs/<k>/x         (t,)   contact point [m]
-    /pantographs/<k>/force     (t,)   contact force, unfiltered [N]
-    /pantographs/<k>/force_filtered (t,) low-passed as the statistics [N]
-    /pantographs/<k>/head      (t,)   head height [m]
-    /pantographs/<k>/contacts  (t,)   contact wires touched
-                               attrs: name, behind_m, static_force_N and the statistics
-    /supports/x                (s,)   steady-arm positions [m]
-    /supports/name             (s,)
-    /supports/uplift           (t, s) dynamic contact-wire uplift [m]
-"""
-
-
-def write_interaction(path: str | Path, result, stats, filtered) -> Path:
-    """Time histories and statistics of an interaction run (atomically)."""
-    import h5py
-
-    from catenary_io.h5layout import INTERACTION, put
-
-    s = result.settings
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs.update(format=INTERACTION_FORMAT, version=INTERACTION_VERSION,
-                       speed_kmh=s.speed_kmh, engine=result.engine, dt=s.dt, alpha=s.alpha,
-                       analysis_start=result.analysis[0], analysis_end=result.analysis[1],
-                       filter=stats[0].filter if stats else "", complete=result.complete,
-                       created_by=f"catenary-toolkit {__version__}")
-        put(f, "time", result.t, INTERACTION)
-        for k, (p, st, ff) in enumerate(zip(result.pans, stats, filtered, strict=True)):
-            g = f.create_group(f"pantographs/{k}")
-            for name, data in (("x", p.x), ("force", p.force), ("force_filtered", ff),
-                               ("head", p.head), ("contacts", p.contacts)):
-                put(g, name, data, INTERACTION)
-            g.attrs.update(name=p.name, behind_m=p.behind, static_force_N=p.static_force)
-            g.attrs.update({key: value for key, value in st.as_dict().items()
-                            if isinstance(value, int | float)})
-        g = f.create_group("supports")
-        put(g, "x", result.support_x, INTERACTION)
-        put(g, "name", np.array(result.support_names, dtype="S48"), INTERACTION)
-        put(g, "uplift", result.support_uplift, INTERACTION)
-    return Path(path)
-
-
-PANTOGRAPH_ARRAYS = ("x", "force", "force_filtered", "head", "contacts")
-
-
-def read_interaction(path: str | Path) -> dict:
-    """An interaction file as plain arrays: ``{'attrs', 'time', 'pantographs': [...],
-    'supports': {...}}``. A missing, unreadable, non-finite or misshapen dataset, a time
-    that does not increase or a contact count that is not a whole number raise
-    FormatError naming the file and the dataset."""
-    with open_checked(path, INTERACTION_FORMAT, INTERACTION_VERSION) as f:
-        pan_keys = members(f, "pantographs") if has(f, "pantographs") else []
-        if not pan_keys or not all(k.isdigit() for k in pan_keys):
-            raise FormatError(Problem("group '/pantographs/<k>' is missing or misnamed",
-                                      str(path), field="pantographs"))
-        time = dataset(f, "time", 1)
-        refuse_unless(f, len(time) and np.all(np.diff(time) > 0), "time",
-                      "must hold increasing times")
-        pans = []
-        for k in sorted(pan_keys, key=int):
-            arrays = {name: dataset(f, f"pantographs/{k}/{name}", 1)
-                      for name in PANTOGRAPH_ARRAYS}
-            _same_length(f, ["time"] + [f"pantographs/{k}/{n}" for n in arrays],
-                         [time, *arrays.values()], [0] * (len(arrays) + 1))
-            contacts = arrays["contacts"]
-            refuse_unless(f, np.all(contacts >= 0) and np.all(contacts == np.round(contacts)),
-                          f"pantographs/{k}/contacts", "must hold whole numbers >= 0")
-            pans.append({**arrays, "attrs": attributes(group(f, f"pantographs/{k}"))})
-        names = dataset(f, "supports/name", 1, "S")
-        x, uplift = dataset(f, "supports/x", 1), dataset(f, "supports/uplift", 2)
-        _same_length(f, ["supports/x", "supports/name", "supports/uplift"],
-                     [x, names, uplift], [0, 0, 1])
-        _same_length(f, ["time", "supports/uplift"], [time, uplift], [0, 0])
-        return {"attrs": attributes(f), "time": time, "pantographs": pans,
-                "supports": {"x": x, "uplift": uplift, "name": [text(n) for n in names]}}

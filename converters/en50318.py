@@ -11,12 +11,12 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
 from catenary_io.presets import en50318
 from catenary_io.standards import EN50318_SOURCE, en50318_check
-from solvers.interaction import InteractionSettings, Pan
 
 ELEMENT_LENGTH = 0.25  # [m] see solvers.interaction.DEFAULT_DT
 SPEEDS = (250.0, 300.0)

@@ -52,20 +52,11 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from catenary_io.contact import InteractionResult, InteractionSettings, Pan, PanTrace
 from catenary_io.errors import InputError, Problem, SolverError
 from solvers.body_engine import DENSE_LIMIT, BodyEngine, BodyLine
 from solvers.dynamics import Integrator
-from solvers.interaction import (
-    KMH,
-    InteractionResult,
-    InteractionSettings,
-    Pan,
-    PanTrace,
-    _Contacts,
-    _static_start,
-    analysis_section,
-    span_bounds,
-)
+from solvers.interaction import KMH, _Contacts, _static_start, analysis_section, span_bounds
 
 log = logging.getLogger(__name__)
 BLOCK_STEPS = 500  # contact slots located at once

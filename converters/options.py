@@ -154,7 +154,7 @@ def contact(kind: str, kc: float, cc: float):
 
 def interaction_settings(speed, dt, alpha, contact_stiffness, engine, f_cut, **extra):
     """The interaction options -> InteractionSettings at ``speed`` [km/h]."""
-    from solvers.interaction import DEFAULT_DT, InteractionSettings
+    from catenary_io.contact import DEFAULT_DT, InteractionSettings
 
     return InteractionSettings(speed_kmh=speed, dt=dt or DEFAULT_DT, alpha=alpha,
                                contact_stiffness=contact_stiffness, engine=engine,

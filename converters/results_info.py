@@ -24,7 +24,8 @@ def results_info(path: str | Path) -> dict:
         out = {"file": str(path), "format": "OP2", "tables": r.tables, "fatal": r.fatal}
     else:
         from catenary_io.flexbody import FORMAT as BODY
-        from catenary_io.hdf5 import INTERACTION_FORMAT, file_format, read_results
+        from catenary_io.hdf5 import file_format, read_results
+        from catenary_io.interaction_file import INTERACTION_FORMAT
 
         fmt = file_format(path)
         if fmt == BODY:
@@ -95,15 +96,17 @@ def checks_text(body) -> str:
 
 def interaction_info(path: Path) -> dict:
     """An interaction run: speed, time span, and per pantograph its statistics."""
-    from catenary_io.hdf5 import read_interaction
+    from catenary_io.interaction_file import read_interaction
 
-    r = read_interaction(path)
-    stats = [{k: v.item() if isinstance(v, np.generic) else v for k, v in p["attrs"].items()}
-             for p in r["pantographs"]]
+    record = read_interaction(path)
+    r = record.result
+    stats = [{"name": p.name, "behind_m": p.behind, "static_force_N": p.static_force,
+              **{k: v for k, v in st.as_dict().items() if isinstance(v, int | float)}}
+             for p, st in zip(r.pans, record.statistics, strict=True)]
     return {"file": str(path), "format": "HDF5 catenary-interaction",
-            "interaction": {"speed_kmh": r["attrs"].get("speed_kmh"),
-                            "time_s": [float(r["time"][0]), float(r["time"][-1])],
-                            "steps": int(len(r["time"])), "supports": len(r["supports"]["x"]),
+            "interaction": {"speed_kmh": r.settings.speed_kmh,
+                            "time_s": [float(r.t[0]), float(r.t[-1])],
+                            "steps": int(len(r.t)), "supports": len(r.support_x),
                             "pantographs": stats},
             "static": [], "modes": [], "matrices": []}
 

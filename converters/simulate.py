@@ -24,12 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from catenary_io import atomic
+from catenary_io.contact import InteractionResult, InteractionSettings, Pan
 from catenary_io.errors import InputError, Problem
 from catenary_io.model import Model
 from catenary_io.pantograph import read_pantograph
 from solvers import threads
 from solvers.dynamics import LinearLine, linearise
-from solvers.interaction import InteractionResult, InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.statistics import ContactStatistics, lowpass, statistics
 
 log = logging.getLogger(__name__)
@@ -37,16 +38,10 @@ log = logging.getLogger(__name__)
 
 def prepare_line(model: Model, *, damping_ratio: float | None = None) -> LinearLine:
     """Static equilibrium (form-found when the model has targets) and linearisation."""
-    from solvers.formfinding import form_find
-    from solvers.statics import solve_static
+    from solvers.formfinding import equilibrium
 
     t0 = time.perf_counter()
-    has_targets = bool(np.any(model.points.role == "dropper")) and model.unstressed_length is None
-    if has_targets:
-        ff = form_find(model)
-        model, static = ff.model, ff.static
-    else:
-        static = solve_static(model)
+    model, static = equilibrium(model)
     line = linearise(model, static, damping_ratio=damping_ratio)
     log.info("line %s prepared in %.1f s (%d free DOF)", model.name, time.perf_counter() - t0,
              line.n)
@@ -166,13 +161,15 @@ def run_cases(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
 def write_case(folder: Path, stem: str, result: InteractionResult,
                stats: list[ContactStatistics]) -> list[Path]:
     """HDF5 time histories, a PNG and a JSON of the statistics (all atomic)."""
-    from catenary_io.hdf5 import write_interaction
+    from catenary_io.contact import InteractionRecord
+    from catenary_io.interaction_file import write_interaction
     from converters.plots import plot_interaction
 
     atomic.output_folder(folder)  # and the temporaries a killed earlier run left
     filtered = [lowpass(p.force, result.settings.dt, result.settings.filter_hz)
                 for p in result.pans]
-    files = [write_interaction(folder / f"{stem}.h5", result, stats, filtered),
+    record = InteractionRecord(result, tuple(stats), tuple(filtered))
+    files = [write_interaction(folder / f"{stem}.h5", record),
              plot_interaction(folder / f"{stem}.png", result, filtered),
              atomic.write_text(folder / f"{stem}.json", json.dumps(
                  {"settings": asdict(result.settings), "info": result.info,
@@ -250,14 +247,14 @@ def load_line(catenary: str, *, element_length: float | None = None) -> LinearLi
     if element_length:
         from catenary_io.design import generate
         from catenary_io.mesh import build_model
-        from catenary_io.presets import PRESETS
+        from catenary_io.presets import line_names, named_design
 
-        if catenary not in PRESETS or Path(catenary).exists():
-            raise InputError(Problem("applies to a preset catenary "
-                                     f"({', '.join(PRESETS)}); a survey file has its mesh",
-                                     field="--element-length"))
-        model = build_model(generate(PRESETS[catenary]().with_changes(
-            element_length=element_length)))
+        design = None if Path(catenary).exists() else named_design(catenary)
+        if design is None:
+            raise InputError(Problem("applies to a named catenary "
+                                     f"({', '.join(line_names())}); a survey file has its "
+                                     "mesh", field="--element-length"))
+        model = build_model(generate(design.with_changes(element_length=element_length)))
     else:
         model = read_model(catenary)
     return prepare_line(model)

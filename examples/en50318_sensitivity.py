@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.mesh import build_model
 from catenary_io.model import PointMasses
@@ -24,7 +25,6 @@ from catenary_io.presets import en50318
 from catenary_io.standards import en50318_check
 from converters.en50318 import ELEMENT_LENGTH
 from converters.simulate import prepare_line, run_cases
-from solvers.interaction import InteractionSettings, Pan
 
 
 def _masses(model, kind, factor):

@@ -43,6 +43,7 @@ import time
 
 import numpy as np
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
@@ -53,7 +54,7 @@ from converters.exudyn_pantograph import run_pantograph_exudyn
 from solvers.body_engine import body_line, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
-from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from catenary_io.bdf import write_deck
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
@@ -24,7 +25,7 @@ from catenary_io.standards import en50318_check
 from solvers.body_engine import body_line, interaction_attachment, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
-from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.modes import EigenRequest, solve_modes
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics

@@ -27,10 +27,10 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from catenary_io.contact import InteractionResult, InteractionSettings, Pan, PanTrace
 from catenary_io.errors import ConvergenceError, InputError, SolverError
 from catenary_io.pantograph import Pantograph
 from solvers.dynamics import FullEngine, Integrator, LinearLine, ModalEngine
@@ -38,86 +38,6 @@ from solvers.pantograph import matrices
 
 log = logging.getLogger(__name__)
 KMH = 1 / 3.6
-DEFAULT_DT = 5e-4  # [s]: with 0.25 m elements the EN 50318 statistics change < 2 % when both halve
-
-
-@dataclass(frozen=True)
-class Pan:
-    """A pantograph on the train: ``behind`` [m] its distance behind the leading one."""
-
-    pantograph: Pantograph
-    behind: float = 0.0
-    label: str = ""
-
-    @property
-    def name(self) -> str:
-        return self.label or self.pantograph.name
-
-
-@dataclass(frozen=True)
-class InteractionSettings:
-    """What to run. ``start``/``end`` [m]: where the leading/rear pantograph starts and
-    where the rear one stops (default: the contact wire's ends); ``analysis`` [m]: the
-    section of the statistics (default: without ``run_in`` spans at the start and
-    ``run_out`` at the end)."""
-
-    speed_kmh: float
-    dt: float = DEFAULT_DT
-    alpha: float = -0.05
-    contact_stiffness: float = 5e4
-    engine: str = "full"
-    f_cut: float = 80.0  # modal engine cut-off [Hz] (EN 50318: statistics within 0.4 %)
-    start: float | None = None
-    end: float | None = None
-    analysis: tuple[float, float] | None = None
-    run_in: int = 2
-    run_out: int = 2
-    filter_hz: float = 20.0
-    max_active_set_iterations: int = 50
-
-    def __post_init__(self):
-        problems = []
-        if not self.speed_kmh > 0:
-            problems.append(f"speed must be positive, got {self.speed_kmh} km/h")
-        if not self.contact_stiffness > 0:
-            problems.append(f"contact stiffness must be positive, got {self.contact_stiffness}")
-        if self.engine not in ("full", "modal"):
-            problems.append(f"engine must be 'full' or 'modal', not {self.engine!r}")
-        if not self.filter_hz > 0:
-            problems.append("filter cut-off must be positive")
-        elif not self.dt > 0 or 0.5 / self.dt <= self.filter_hz:
-            problems.append(f"time step {self.dt} s is too coarse for the {self.filter_hz:g} Hz "
-                            f"filter (needs dt < {0.5 / self.filter_hz:g} s)")
-        if problems:
-            raise InputError(problems[0])
-
-
-@dataclass
-class PanTrace:
-    """Time histories of one pantograph (per step, SI)."""
-
-    name: str
-    behind: float
-    x: np.ndarray  # contact point position [m]
-    force: np.ndarray  # total contact force [N] (unfiltered)
-    head: np.ndarray  # head height [m]
-    contacts: np.ndarray  # number of contacts in touch (two at an overlap)
-    static_force: float
-    wire_uplift: np.ndarray | None = None  # dynamic uplift of the wire under the contact [m]
-
-
-@dataclass
-class InteractionResult:
-    settings: InteractionSettings
-    engine: str
-    t: np.ndarray
-    pans: list[PanTrace]
-    support_x: np.ndarray
-    support_names: tuple[str, ...]
-    support_uplift: np.ndarray  # (n_t, n_s) [m] dynamic uplift of the contact wire
-    analysis: tuple[float, float]
-    info: dict = field(default_factory=dict)
-    complete: bool = True
 
 
 def span_bounds(line: LinearLine) -> np.ndarray:

@@ -17,9 +17,8 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
 # the statistics' data type lives with the data types; imported here as well, its old home
-from catenary_io.contact import QUANTITIES, ContactStatistics  # noqa: F401
+from catenary_io.contact import QUANTITIES, ContactStatistics, InteractionResult  # noqa: F401
 from catenary_io.errors import InputError
-from solvers.interaction import InteractionResult
 
 FILTER = "4th-order Butterworth low-pass, zero phase (forward-backward)"
 

@@ -6,6 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.errors import FormatError, InputError
 from catenary_io.flexbody import write_body
@@ -17,7 +18,7 @@ from converters.simulate import load_line
 from solvers.body_engine import body_line, interaction_attachment, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
-from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 from tests.conftest import run_cli

@@ -65,10 +65,10 @@ def test_run_default_project(default_run):
         "model", "drawings", "solver", "reduction", "decks", "interaction", "en50318", "report"]
     assert all(s["status"] == "done" for s in manifest["stages"])
     # the default interaction runs across the first overlap: both contact wires touched
-    from catenary_io.hdf5 import read_interaction
+    from catenary_io.interaction_file import read_interaction
 
-    run = read_interaction(default_run / "interaction" / "contact_200kmh.h5")
-    assert run["pantographs"][0]["contacts"].max() == 2
+    run = read_interaction(default_run / "interaction" / "contact_200kmh.h5").result
+    assert run.pans[0].contacts.max() == 2
     assert not list(default_run.rglob("*.part"))
 
 

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
+from catenary_io.contact import DEFAULT_DT, InteractionSettings
 from converters.en50318 import ELEMENT_LENGTH, reference_case
-from solvers.interaction import DEFAULT_DT, InteractionSettings
 from tests.conftest import run_cli
 
 KEYS = ("mean", "std", "stat_max", "stat_min", "max", "min", "uplift_mm", "loss_percent")

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.errors import InputError, SolverError
 from catenary_io.flexbody import write_body
 from catenary_io.pantograph import read_pantograph
 from solvers.body_engine import DENSE_LIMIT, track_of
-from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.statistics import statistics
 from tests.conftest import EXAMPLES
 

@@ -18,7 +18,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from catenary_io.flexbody import read_body
-from catenary_io.hdf5 import read_interaction, read_results
+from catenary_io.hdf5 import read_results
+from catenary_io.interaction_file import read_interaction
 from catenary_io.op2 import read_op2
 from catenary_io.op4 import read_op4
 from tests.conftest import EXAMPLES, shared_file
@@ -41,7 +42,8 @@ def build_line():
 def build_starts(line, out) -> dict:
     """name -> valid files (bytes) per reader: small, so that 1000 cases run fast."""
     from catenary_io.flexbody import write_body
-    from catenary_io.hdf5 import write_interaction, write_results
+    from catenary_io.hdf5 import write_results
+    from catenary_io.interaction_file import write_interaction
     from catenary_io.op2 import write_op2
     from catenary_io.op4 import write_op4
     from solvers.reduction import craig_bampton, interface_dofs
@@ -60,7 +62,7 @@ def build_starts(line, out) -> dict:
         "op4": [write_op4(out / "ours.op4", {"KAA": body.K, "MAA": body.M,
                                              "PHI": body.basis[:12]})],
         "results": [write_results(out / "results.h5", ff.model, s, modes, ff, "fuzz")],
-        "interaction": [write_interaction(out / "run.h5", *_interaction_run())],
+        "interaction": [write_interaction(out / "run.h5", _interaction_run())],
         "body": [write_body(out / "body.h5", body, "one span")],
     }
     try:  # a Nastran OP2 with DMAP matrices and a FATAL marker, where ../shared is present
@@ -96,7 +98,12 @@ def small_read_budget(monkeypatch):
 
 def _interaction_run():
     """A short interaction record (two steel arms, one pantograph) for write_interaction."""
-    from solvers.interaction import InteractionResult, InteractionSettings, PanTrace
+    from catenary_io.contact import (
+        InteractionRecord,
+        InteractionResult,
+        InteractionSettings,
+        PanTrace,
+    )
     from solvers.statistics import statistics
 
     t = np.arange(400) * 2e-3
@@ -109,7 +116,8 @@ def _interaction_run():
     stats = [statistics(result)]
     from solvers.statistics import lowpass
 
-    return result, stats, [lowpass(force, 2e-3, result.settings.filter_hz)]
+    return InteractionRecord(result, tuple(stats),
+                             (lowpass(force, 2e-3, result.settings.filter_hz),))
 
 
 def _mutated(data, tmp_path, blobs: list[bytes], suffix: str):
@@ -212,23 +220,26 @@ def check_results(r) -> None:
             assert np.isfinite(ff[k]) and ff[k] >= 0, k
 
 
-def check_interaction(r) -> None:
-    t = r["time"]
+def check_interaction(record) -> None:
+    r = record.result
+    t = r.t
     assert t.ndim == 1 and len(t) >= 1
     finite("time", t)
     assert np.all(np.diff(t) > 0), "time does not increase"
-    assert r["pantographs"]
-    for p in r["pantographs"]:
-        assert {"x", "force", "force_filtered", "head", "contacts"} <= set(p), set(p)
-        for k in ("x", "force", "force_filtered", "head", "contacts"):
-            assert p[k].shape == t.shape, k
-            finite(k, p[k])
-        assert np.all(p["contacts"] >= 0) and np.all(p["contacts"] == np.round(p["contacts"]))
-    sup = r["supports"]
-    assert sup["x"].ndim == 1 and len(sup["name"]) == len(sup["x"])
-    assert sup["uplift"].shape == (len(t), len(sup["x"]))
-    finite("supports/x", sup["x"])
-    finite("supports/uplift", sup["uplift"])
+    assert r.pans and len(record.statistics) == len(record.filtered) == len(r.pans)
+    for p, ff in zip(r.pans, record.filtered, strict=True):
+        for k, a in (("x", p.x), ("force", p.force), ("force_filtered", ff), ("head", p.head),
+                     ("contacts", p.contacts)):
+            assert a.shape == t.shape, k
+            finite(k, a)
+        assert np.all(p.contacts >= 0) and np.all(p.contacts == np.round(p.contacts))
+    for stats in record.statistics:
+        for q in ("mean", "std", "max", "min", "uplift_mm", "loss_percent"):
+            finite(q, getattr(stats, q))
+    assert r.support_x.ndim == 1 and len(r.support_names) == len(r.support_x)
+    assert r.support_uplift.shape == (len(t), len(r.support_x))
+    finite("supports/x", r.support_x)
+    finite("supports/uplift", r.support_uplift)
 
 
 def check_body(b) -> None:

@@ -5,6 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
 from catenary_io.errors import ConvergenceError, InputError
 from catenary_io.mesh import build_model
@@ -12,7 +13,7 @@ from catenary_io.pantograph import Pantograph, read_pantograph
 from catenary_io.presets import en50318
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
-from solvers.interaction import InteractionSettings, Pan, simulate
+from solvers.interaction import simulate
 from solvers.statics import solve_static
 from solvers.statistics import statistics
 from tests.lines import straight_wire

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
+from catenary_io.contact import InteractionSettings
 from catenary_io.design import generate
 from catenary_io.errors import InputError
-from catenary_io.hdf5 import read_interaction
+from catenary_io.interaction_file import read_interaction
 from catenary_io.mesh import build_model
 from catenary_io.presets import en50318
 from converters.simulate import parse_pans, parse_speeds, prepare_line, run_cases, write_case
-from solvers.interaction import InteractionSettings
 from tests.conftest import run_cli
 
 
@@ -42,9 +42,9 @@ def test_six_speed_sweep_in_parallel_processes(short_line, tmp_path):
     assert cases[-1][1][0].std > cases[0][1][0].std
     files = write_case(tmp_path, "case", *cases[0])
     back = read_interaction(files[0])
-    assert back["attrs"]["speed_kmh"] == 150
-    assert np.array_equal(back["pantographs"][0]["force"], cases[0][0].pans[0].force)
-    assert back["pantographs"][0]["attrs"]["std"] == pytest.approx(cases[0][1][0].std)
+    assert back.result.settings == cases[0][0].settings
+    assert np.array_equal(back.result.pans[0].force, cases[0][0].pans[0].force)
+    assert back.statistics[0] == cases[0][1][0]
     assert json.loads(files[2].read_text())["statistics"][0]["speed_kmh"] == 150
 
 

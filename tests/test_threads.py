@@ -111,10 +111,10 @@ def test_sweep_workers_run_with_their_share_of_threads(clean_env, per_worker):
 
 
 def test_a_four_worker_sweep_on_two_cores_starts_two_processes(two_cores):
+    from catenary_io.contact import InteractionSettings
     from catenary_io.design import generate
     from catenary_io.mesh import build_model
     from catenary_io.presets import en50318
-    from solvers.interaction import InteractionSettings
 
     started = []
 
