@@ -18,14 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse.linalg as sla
 
 from catenary_io.errors import ConvergenceError, InputError
 from catenary_io.model import Model
-from catenary_io.results import StaticResult
+from catenary_io.results import FormFindingReport, StaticResult
 from solvers.assembly import Assembly, element_tension, internal_force, prepare, with_state
 from solvers.statics import NonlinearSettings, solve_static
 
@@ -34,45 +34,6 @@ REGULATION_PASSES = 30  # at most this many form-findings per regulated line (re
 # m: the messenger comes to rest this close to where it was hung. 1 mm left 0.4 % of noise
 # in the lowest frequencies of Re200 at 0.55 T; 0.1 mm agrees with 0.01 mm to 1e-4
 REGULATION_TOL = 1e-4
-
-
-@dataclass(frozen=True)
-class FormFindingReport:
-    """What the seed's Annex G reported, after form-finding (SI units)."""
-
-    max_deviation: float  # [m] largest |z - z_target| over the targets
-    rms_deviation: float  # [m]
-    initial_max_deviation: float  # [m] before form-finding (stress-free droppers)
-    untargeted_max_deviation: float  # [m] other survey points (messenger at droppers ...)
-    dropper_force: np.ndarray  # (n_d,) [N]
-    dropper_length: np.ndarray  # (n_d,) unstressed [m]
-    dropper_inclination: np.ndarray  # (n_d,) [m] horizontal offset top - bottom
-    dropper_names: tuple[str, ...]
-    # wire -> {"tension_N", "min_N", "max_N", "T_over_A_MPa", "max_dev"}; max_dev is the
-    # largest |N - N_design| / T (N_design: T, or T - T_stitch between stitch clamps)
-    wire_stress: dict
-    iterations: tuple[float, ...] = field(default_factory=tuple)  # max deviation per step
-
-    def lines(self) -> list[str]:
-        """A short text report."""
-        out = [
-            f"max deviation from target  {self.max_deviation * 1e3:.3f} mm "
-            f"(rms {self.rms_deviation * 1e3:.3f} mm; before form-finding "
-            f"{self.initial_max_deviation * 1e3:.1f} mm)",
-            f"untargeted survey points   max deviation {self.untargeted_max_deviation * 1e3:.1f}"
-            " mm",
-            f"dropper forces             {self.dropper_force.min():.1f} to "
-            f"{self.dropper_force.max():.1f} N over {len(self.dropper_force)} droppers",
-        ]
-        if len(self.dropper_inclination):
-            k = int(np.argmax(np.abs(self.dropper_inclination)))
-            worst = abs(self.dropper_inclination[k]) * 1e3
-            out.append(f"dropper inclination        max {worst:.1f} mm ({self.dropper_names[k]})")
-        for name, w in self.wire_stress.items():
-            out.append(f"wire {name:<10} N {w['min_N'] / 1e3:8.3f} to {w['max_N'] / 1e3:8.3f} kN "
-                       f"(T {w['tension_N'] / 1e3:.2f} kN, T/A {w['T_over_A_MPa']:.1f} MPa, "
-                       f"max |N - N_design| / T {w['max_dev']:.1e})")
-        return out
 
 
 @dataclass(frozen=True)
