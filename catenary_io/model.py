@@ -20,7 +20,9 @@ Conventions
   the reference geometry) and a dropper at its reference length.
 
 Checks run on construction and name the offending entity; edits return new models
-(``dataclasses.replace`` re-runs the checks).
+(``dataclasses.replace`` re-runs the checks). Every array a model and its tables hold is
+read-only (``numpy``: "assignment destination is read-only"), so no stage can change a
+model behind another's back: build a new array and ``model.replace(...)`` it in.
 """
 
 from __future__ import annotations
@@ -41,16 +43,43 @@ SPRING_ROLES = ("support", "steady_arm")
 DEFAULT_GRAVITY = (0.0, 0.0, -9.80665)
 
 
+def _writable(a) -> bool:
+    """Whether ``a`` or an array it views can still be written."""
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return True
+        a = a.base
+    return False
+
+
+def read_only(a, dtype, shape=(-1,)) -> np.ndarray:
+    """``a`` as a read-only ``dtype`` array of ``shape`` that only the model holds.
+
+    Converted without a copy when the conversion makes a new array (a list, another dtype)
+    or ``a`` is read-only already (another model's array); copied when it would share
+    memory with an array its caller can still write, so the caller's array stays writable
+    and a write to it cannot change the model.
+    """
+    out = np.asarray(a, dtype=dtype).reshape(shape)
+    if isinstance(a, np.ndarray) and np.may_share_memory(out, a) and _writable(a):
+        out = out.copy()
+    view = out
+    while isinstance(view, np.ndarray):  # out and the temporaries it views: all ours
+        view.setflags(write=False)
+        view = view.base
+    return out
+
+
 def _ints(a) -> np.ndarray:
-    return np.asarray(a, dtype=np.int64).reshape(-1)
+    return read_only(a, np.int64)
 
 
 def _floats(a, shape) -> np.ndarray:
-    return np.asarray(a, dtype=float).reshape(shape)
+    return read_only(a, float, shape)
 
 
 def _strs(a) -> np.ndarray:
-    return np.asarray(list(a), dtype=object)
+    return read_only(list(a), object)
 
 
 def id_positions(ids: np.ndarray, wanted) -> np.ndarray:
@@ -127,7 +156,7 @@ class Elements:
 
     def __post_init__(self):
         object.__setattr__(self, "ids", _ints(self.ids))
-        object.__setattr__(self, "nodes", np.asarray(self.nodes, dtype=np.int64).reshape(-1, 2))
+        object.__setattr__(self, "nodes", read_only(self.nodes, np.int64, (-1, 2)))
         object.__setattr__(self, "wire", _ints(self.wire))
 
     def __len__(self) -> int:
@@ -211,7 +240,7 @@ class Constraints:
 
     def __post_init__(self):
         object.__setattr__(self, "node", _ints(self.node))
-        object.__setattr__(self, "dofs", np.asarray(self.dofs, dtype=bool).reshape(-1, 6))
+        object.__setattr__(self, "dofs", read_only(self.dofs, bool, (-1, 6)))
 
     def __len__(self) -> int:
         return len(self.node)
