@@ -37,6 +37,10 @@ RESULTS = {
     "static/increment": ("none", "the load increment each iteration belongs to"),
     "static/increment_load_factor": ("1", "load factor each increment aimed at"),
     "static/increment_converged": ("none", "whether each increment converged (1) or not"),
+    "static/increment_iterations": ("none", "Newton iterations of each increment"),
+    "static/increment_bisections": ("none", "times each increment was halved"),
+    "static/displacement_error": ("1", "relative displacement error of every iteration"),
+    "static/displacement_error_increment": ("none", "the increment each belongs to"),
     "modes/node_ids": ("none", "node ids of the shape rows"),
     "modes/eigenvalues": ("rad^2/s^2", "eigenvalues omega^2"),
     "modes/frequencies": ("Hz", "natural frequencies"),
@@ -50,6 +54,13 @@ RESULTS = {
     "formfinding/dropper_length": ("m", "form-found dropper unstressed lengths"),
     "formfinding/dropper_inclination": ("m", "horizontal offset of each dropper's ends"),
     "formfinding/dropper_name": ("none", "dropper names"),
+    "formfinding/iterations": ("m", "largest target deviation at each form-finding step"),
+    "formfinding/wire_name": ("none", "wire names"),
+    "formfinding/wire_tension_N": ("N", "each wire's design tension"),
+    "formfinding/wire_min_N": ("N", "each wire's least axial force"),
+    "formfinding/wire_max_N": ("N", "each wire's largest axial force"),
+    "formfinding/wire_T_over_A_MPa": ("MPa", "each wire's design tension over its area"),
+    "formfinding/wire_max_dev": ("1", "each wire's largest |N - N_design| / T"),
 }
 
 INTERACTION = {

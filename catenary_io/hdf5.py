@@ -1,34 +1,12 @@
-"""HDF5 result files: our documented layout (h5py).
-
-Every dataset carries ``units`` and ``description`` attributes (the tables in
-:mod:`catenary_io.h5layout`, the complete list); large arrays are gzip-compressed, so any
-HDF5 tool reads them. Layout, format ``catenary-results`` version 1 (SI units; datasets
-entity-major)::
-
-    /                         attrs: format, version, title, created_by
-    /model/node_ids           (n,)      int64
-    /model/xyz                (n, 3)    reference coordinates [m]
-    /model/element_ids        (m,)      int64
-    /model/element_nodes      (m, 2)    node ids
-    /model/element_role       (m,)      str (contact_wire, messenger_wire, stitch_wire, dropper)
-    /model/unstressed_length  (m,)      [m] (present after form-finding)
-    /static/displacements     (s, n, 6) [m, rad] per stored load step
-    /static/load_factors      (s,)
-    /static/axial_force       (s, m)    [N]
-    /static/axial_stress      (s, m)    [Pa] N / A
-    /static/residual          (i,)      relative load error of every Newton iteration
-    /static/increment         (i,)      the increment each iteration belongs to
-    /modes/eigenvalues        (k,)      [rad^2/s^2]
-    /modes/frequencies        (k,)      [Hz]
-    /modes/shapes             (k, n, 6) mass-normalised
-    /modes/participation      (k, 6)    phi^T M r for x, y, z, rx, ry, rz
-    /modes/effective_mass     (k, 6)    [kg, kg m^2]
-    /modes/node_ids, /modes/generalized_mass (k,), /static/node_ids, /static/element_ids,
-    /static/increment_load_factor, /static/increment_converged (per increment)
-    /formfinding              attrs: max_deviation_m, rms_deviation_m,
-                              initial_max_deviation_m; datasets dropper_force (d,) [N],
-                              dropper_length (d,) [m], dropper_inclination (d,) [m],
-                              dropper_name (d,)
+"""Checked HDF5 reading, shared by every reader of our HDF5 files (the results file
+:mod:`catenary_io.results_file`, the interaction file :mod:`catenary_io.interaction_file`,
+the body file :mod:`catenary_io.flexbody`, the track and the chain): a file opened as the
+format it claims to be, and every dataset, attribute and group read with its shape, kind,
+finiteness and size checked, so that a damaged file gives a FormatError naming the file
+and what in it is wrong, never an h5py traceback, a hang or an array the size of the
+machine's memory. Every dataset we write carries ``units`` and ``description`` attributes
+(:mod:`catenary_io.h5layout`, the complete list); large arrays are gzip-compressed, so any
+HDF5 tool reads them.
 """
 
 from __future__ import annotations
@@ -38,75 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from catenary_io import __version__
-from catenary_io.atomic import atomic_path
 from catenary_io.errors import FormatError, InputError, Problem
-from catenary_io.results import Increment, ModesResult, StaticResult
 
-FORMAT = "catenary-results"
-VERSION = 1
-
-
-def write_results(path: str | Path, model=None, static: StaticResult | None = None,
-                  modes: ModesResult | None = None, formfinding=None,
-                  title: str = "") -> Path:
-    """Write the given results to ``path`` (atomically)."""
-    import h5py
-
-    from catenary_io.h5layout import RESULTS, put
-
-    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
-        f.attrs.update(format=FORMAT, version=VERSION, title=title,
-                       created_by=f"catenary-toolkit {__version__}")
-        if model is not None:
-            g = f.create_group("model")
-            put(g, "node_ids", model.nodes.ids, RESULTS)
-            put(g, "xyz", model.nodes.xyz, RESULTS)
-            put(g, "element_ids", model.elements.ids, RESULTS)
-            put(g, "element_nodes", model.elements.nodes, RESULTS)
-            put(g, "element_role", np.array(model.element_roles, dtype="S16"), RESULTS)
-            if model.unstressed_length is not None:
-                put(g, "unstressed_length", model.unstressed_length, RESULTS)
-        if static is not None:
-            g = f.create_group("static")
-            put(g, "node_ids", static.node_ids, RESULTS)
-            put(g, "displacements", static.displacements, RESULTS)
-            put(g, "load_factors", static.load_factors, RESULTS)
-            put(g, "element_ids", static.element_ids, RESULTS)
-            put(g, "axial_force", static.axial_force, RESULTS)
-            put(g, "axial_stress", static.axial_stress, RESULTS)
-            res = [r for h in static.history for r in h.residual]
-            inc = [k for k, h in enumerate(static.history) for _ in h.residual]
-            put(g, "residual", np.array(res, dtype=float), RESULTS)
-            put(g, "increment", np.array(inc, dtype=np.int64), RESULTS)
-            put(g, "increment_load_factor", np.array([h.load_factor for h in static.history]),
-                RESULTS)
-            put(g, "increment_converged", np.array([h.converged for h in static.history]),
-                RESULTS)
-        if modes is not None:
-            g = f.create_group("modes")
-            put(g, "node_ids", modes.node_ids, RESULTS)
-            put(g, "eigenvalues", modes.eigenvalues, RESULTS)
-            put(g, "frequencies", modes.frequencies, RESULTS)
-            put(g, "shapes", modes.shapes, RESULTS)
-            put(g, "generalized_mass", modes.generalized_mass, RESULTS)
-            put(g, "participation", modes.participation, RESULTS)
-            put(g, "effective_mass", modes.effective_mass, RESULTS)
-        if formfinding is not None:
-            g = f.create_group("formfinding")
-            r = formfinding.report
-            g.attrs.update(max_deviation_m=r.max_deviation, rms_deviation_m=r.rms_deviation,
-                           initial_max_deviation_m=r.initial_max_deviation)
-            put(g, "dropper_force", r.dropper_force, RESULTS)
-            put(g, "dropper_length", r.dropper_length, RESULTS)
-            put(g, "dropper_inclination", r.dropper_inclination, RESULTS)
-            put(g, "dropper_name", np.array(r.dropper_names, dtype="S32"), RESULTS)
-    return Path(path)
-
-
-# ------------------------------------------------------------------ reading, checked
-# A damaged file must give a FormatError naming the file and what in it is wrong, never
-# an h5py traceback, a hang or an array the size of the machine's memory.
 H5_ERRORS = (OSError, RuntimeError, KeyError, ValueError, TypeError, IndexError,
              OverflowError, UnicodeDecodeError, MemoryError, SystemError)
 MAX_ARRAY_BYTES_VARIABLE = "CATENARY_MAX_ARRAY_BYTES"
@@ -433,95 +344,3 @@ def ids(f, name: str) -> np.ndarray:
                   "expected positive ids")
     refuse_unless(f, np.all(counts == 1), name, f"repeats the id {unique[counts > 1][:1]}")
     return value
-
-
-def read_results(path: str | Path) -> dict:
-    """Read a results file: ``{'title', 'static': StaticResult, 'modes': ModesResult,
-    'formfinding': {...}}`` (those present). A missing, unreadable, misshapen or non-finite
-    dataset, or datasets that disagree in size, raise FormatError naming the file and
-    the dataset."""
-    with open_checked(path, FORMAT, VERSION) as f:
-        out: dict = {"title": text(attribute(f, "title", ""))}
-        if has(f, "static"):
-            out["static"] = _read_static(f)
-        if has(f, "modes"):
-            out["modes"] = _read_modes(f)
-        if has(f, "formfinding"):
-            out["formfinding"] = _read_formfinding(f)
-    return out
-
-
-def _read_static(f) -> StaticResult:
-    def d(name, ndim, kind="f", finite=True):
-        return dataset(f, f"static/{name}", ndim, kind, finite)
-
-    inc, res = d("increment", 1, "i"), d("residual", 1, finite=False)
-    lf, ok = d("increment_load_factor", 1), d("increment_converged", 1, "b")
-    node_ids, u = ids(f, "static/node_ids"), d("displacements", 3)
-    steps, eids, force = d("load_factors", 1), ids(f, "static/element_ids"), d("axial_force", 2)
-    stress = d("axial_stress", 2, finite="nan") if has(f, "static/axial_stress") \
-        else np.zeros((0, 0))
-    same_length(f, ["static/increment", "static/residual"], [inc, res], [0, 0])
-    same_length(f, ["static/increment_load_factor", "static/increment_converged"],
-                 [lf, ok], [0, 0])
-    same_length(f, ["static/node_ids", "static/displacements"], [node_ids, u], [0, 1])
-    same_length(f, ["static/load_factors", "static/displacements"], [steps, u], [0, 0])
-    refuse_unless(f, u.shape[0] >= 1 and u.shape[2] == 6, "static/displacements",
-                  f"is {u.shape}, expected (load steps >= 1, nodes, 6)")
-    refuse_unless(f, not force.size or force.shape == (len(steps), len(eids)),
-                  "static/axial_force", f"is {force.shape}, expected (load steps "
-                  f"{len(steps)}, elements {len(eids)})")
-    refuse_unless(f, not stress.size or stress.shape == force.shape, "static/axial_stress",
-                  f"is {stress.shape}, /static/axial_force {force.shape}")
-    refuse_unless(f, not np.any(np.isnan(res)) and not np.any(res < 0), "static/residual",
-                  "holds NaN or a negative load error")
-    refuse_unless(f, not len(inc) or (inc.min() >= 0 and inc.max() < len(lf)
-                                      and np.all(np.diff(inc) >= 0)), "static/increment",
-                  f"must count up from 0 to below {len(lf)} increments")
-    per = np.bincount(inc, minlength=len(lf)) if len(inc) else np.zeros(len(lf), int)
-    starts = np.concatenate([[0], np.cumsum(per)])
-    history = tuple(Increment(float(x), int(per[k]), bool(c),
-                              tuple(float(r) for r in res[starts[k]:starts[k + 1]]))
-                    for k, (x, c) in enumerate(zip(lf, ok, strict=True)))
-    return StaticResult(node_ids=node_ids, displacements=u, load_factors=steps,
-                        element_ids=eids, axial_force=force, history=history,
-                        axial_stress=stress)
-
-
-def _read_modes(f) -> ModesResult:
-    def d(name, ndim):
-        return dataset(f, f"modes/{name}", ndim, "f")
-
-    node_ids, lam, shapes = ids(f, "modes/node_ids"), d("eigenvalues", 1), d("shapes", 3)
-    gm, part, eff = d("generalized_mass", 1), d("participation", 2), d("effective_mass", 2)
-    same_length(f, ["modes/eigenvalues", "modes/shapes", "modes/generalized_mass",
-                     "modes/participation", "modes/effective_mass"],
-                 [lam, shapes, gm, part, eff], [0, 0, 0, 0, 0])
-    same_length(f, ["modes/node_ids", "modes/shapes"], [node_ids, shapes], [0, 1])
-    refuse_unless(f, shapes.shape[2] == 6, "modes/shapes", f"is {shapes.shape}, expected "
-                  "(modes, nodes, 6)")
-    for name, value in (("participation", part), ("effective_mass", eff)):
-        refuse_unless(f, value.shape[1] == 6, f"modes/{name}", f"is {value.shape}, expected "
-                      "(modes, 6)")
-    refuse_unless(f, np.all(gm > 0), "modes/generalized_mass", "holds a mass not above 0")
-    refuse_unless(f, np.all(eff >= 0), "modes/effective_mass", "holds a negative mass")
-    return ModesResult(node_ids=node_ids, eigenvalues=lam, shapes=shapes, generalized_mass=gm,
-                       participation=part, effective_mass=eff)
-
-
-FORMFINDING_ATTRS = ("max_deviation_m", "rms_deviation_m", "initial_max_deviation_m")
-
-
-def _read_formfinding(f) -> dict:
-    g = group(f, "formfinding")
-    out = {k: number_attribute(g, k, minimum=0.0) for k in FORMFINDING_ATTRS}
-    for k in ("dropper_force", "dropper_length", "dropper_inclination"):
-        out[k] = dataset(f, f"formfinding/{k}", 1, "f")
-    out["dropper_name"] = dataset(f, "formfinding/dropper_name", 1, "S")
-    same_length(f, [f"formfinding/{k}" for k in ("dropper_force", "dropper_length",
-                                                   "dropper_inclination", "dropper_name")],
-                 [out["dropper_force"], out["dropper_length"], out["dropper_inclination"],
-                  out["dropper_name"]], [0, 0, 0, 0])
-    refuse_unless(f, np.all(out["dropper_length"] > 0), "formfinding/dropper_length",
-                  "holds a length not above 0")
-    return out

@@ -170,7 +170,7 @@ class ResultMesh:
 
 @dataclass(frozen=True)
 class Results:
-    """What a results file holds (:func:`catenary_io.hdf5.write_results` writes one and
+    """What a results file holds (:func:`catenary_io.results_file.write_results` writes one and
     ``read_results`` reads it back): a title, the mesh, and the static solution, the modes
     and the form-finding report where the run made them."""
 

@@ -40,17 +40,11 @@ def load_source(spec: str, *, eigen=None, unprestressed: bool = False,
         modes = r.modes[min(r.modes)] if r.modes else None
         return Source(path.name, static, modes)
     if suffix in (".h5", ".hdf5"):
-        import h5py
-
-        from catenary_io.hdf5 import read_results
+        from catenary_io.results_file import read_results
 
         r = read_results(path)
-        xyz = {}
-        with h5py.File(path, "r") as f:
-            if "model" in f:
-                xyz = dict(zip(f["model/node_ids"][()].tolist(), f["model/xyz"][()],
-                               strict=True))
-        return Source(path.name, r.get("static"), r.get("modes"), xyz)
+        return Source(path.name, r.static, r.modes,
+                      r.mesh.positions() if r.mesh is not None else {})
     from catenary_io.formats import read_model
     from solvers.modes import EigenRequest, solve_modes
     from solvers.statics import solve_static

@@ -24,7 +24,7 @@ def results_info(path: str | Path) -> dict:
         out = {"file": str(path), "format": "OP2", "tables": r.tables, "fatal": r.fatal}
     else:
         from catenary_io.flexbody import FORMAT as BODY
-        from catenary_io.hdf5 import file_format, read_results
+        from catenary_io.hdf5 import file_format
         from catenary_io.interaction_file import INTERACTION_FORMAT
 
         fmt = file_format(path)
@@ -32,11 +32,13 @@ def results_info(path: str | Path) -> dict:
             return body_info(path)
         if fmt == INTERACTION_FORMAT:
             return interaction_info(path)
+        from catenary_io.results_file import read_results
+
         r = read_results(path)
-        statics = {1: r["static"]} if "static" in r else {}
-        modes = {2: r["modes"]} if "modes" in r else {}
+        statics = {1: r.static} if r.static is not None else {}
+        modes = {2: r.modes} if r.modes is not None else {}
         matrices = {}
-        out = {"file": str(path), "format": "HDF5 catenary-results", "title": r["title"]}
+        out = {"file": str(path), "format": "HDF5 catenary-results", "title": r.title}
     out["static"] = [{"subcase": k, "nodes": int(len(v.node_ids)),
                       "load_steps": int(v.displacements.shape[0]),
                       "load_factors": v.load_factors.tolist(),

@@ -1,7 +1,7 @@
 """The ``solve`` pipeline: model -> (form-finding) -> nonlinear static -> modes -> files.
 
 Writes, each atomically: ``results.op2`` (pyNastran, readable by Nastran tools),
-``results.h5`` (layout in :mod:`catenary_io.hdf5`), ``results.f06.txt`` (an F06-like
+``results.h5`` (layout in :mod:`catenary_io.results_file`), ``results.f06.txt`` (an F06-like
 text summary), ``results.vtu`` (ParaView: static shape and the first 50 mode shapes as
 point data), ``results.xdmf`` + ``results.xdmf.h5`` (ParaView: every mode, up to 500, as
 a time step, the roles by name) and plots (static shape against the target, dropper
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from catenary_io import __version__, atomic
-from catenary_io.hdf5 import write_results
 from catenary_io.model import Model
 from catenary_io.op2 import write_op2
-from catenary_io.results import ModesResult, StaticResult
+from catenary_io.results import ModesResult, ResultMesh, Results, StaticResult
+from catenary_io.results_file import write_results
 from solvers import threads
 from solvers.modes import EigenRequest, solve_modes
 from solvers.statics import NonlinearSettings, max_rotation, solve_static
@@ -55,7 +55,8 @@ def solve_line(model: Model, folder: Path, *, form_find: bool = False,
     out = SolveOutputs(model, static, modes, ff, seconds=seconds)
     title = f"{model.name} (catenary-toolkit {__version__})"
     out.files.append(write_op2(folder / "results.op2", static, modes, title=title))
-    out.files.append(write_results(folder / "results.h5", model, static, modes, ff, title))
+    out.files.append(write_results(folder / "results.h5", Results(
+        title, ResultMesh.of(model), static, modes, ff.report if ff is not None else None)))
     out.files.append(atomic.write_text(folder / "results.f06.txt", f06_text(out)))
     from catenary_io.vtk import write_vtk
 

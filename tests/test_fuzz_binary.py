@@ -18,10 +18,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from catenary_io.flexbody import read_body
-from catenary_io.hdf5 import read_results
 from catenary_io.interaction_file import read_interaction
 from catenary_io.op2 import read_op2
 from catenary_io.op4 import read_op4
+from catenary_io.results_file import read_results
 from tests.conftest import EXAMPLES, shared_file
 from tests.fuzz import FUZZ, byte_mutation, refused_or_valid
 
@@ -42,10 +42,11 @@ def build_line():
 def build_starts(line, out) -> dict:
     """name -> valid files (bytes) per reader: small, so that 1000 cases run fast."""
     from catenary_io.flexbody import write_body
-    from catenary_io.hdf5 import write_results
     from catenary_io.interaction_file import write_interaction
     from catenary_io.op2 import write_op2
     from catenary_io.op4 import write_op4
+    from catenary_io.results import ResultMesh, Results
+    from catenary_io.results_file import write_results
     from solvers.reduction import craig_bampton, interface_dofs
 
     ff, modes = line
@@ -61,7 +62,8 @@ def build_starts(line, out) -> dict:
         "op2": [write_op2(out / "ours.op2", last_two, modes)],
         "op4": [write_op4(out / "ours.op4", {"KAA": body.K, "MAA": body.M,
                                              "PHI": body.basis[:12]})],
-        "results": [write_results(out / "results.h5", ff.model, s, modes, ff, "fuzz")],
+        "results": [write_results(out / "results.h5", Results(
+            "fuzz", ResultMesh.of(ff.model), s, modes, ff.report))],
         "interaction": [write_interaction(out / "run.h5", _interaction_run())],
         "body": [write_body(out / "body.h5", body, "one span")],
     }
@@ -203,21 +205,26 @@ def check_op4(matrices) -> None:
 
 
 def check_results(r) -> None:
-    assert isinstance(r["title"], str)
-    if "static" in r:
-        check_static(r["static"])
-    if "modes" in r:
-        check_modes(r["modes"])
-    if "formfinding" in r:
-        ff = r["formfinding"]
-        sizes = {len(ff[k]) for k in ("dropper_force", "dropper_length", "dropper_inclination",
-                                      "dropper_name")}
+    assert isinstance(r.title, str)
+    if r.mesh is not None:
+        ids_ok("model/node_ids", r.mesh.node_ids)
+        finite("model/xyz", r.mesh.xyz)
+        assert np.isin(r.mesh.element_nodes, r.mesh.node_ids).all()
+        assert len(r.mesh.element_roles) == len(r.mesh.element_ids)
+    if r.static is not None:
+        check_static(r.static)
+    if r.modes is not None:
+        check_modes(r.modes)
+    if r.formfinding is not None:
+        ff = r.formfinding
+        sizes = {len(ff.dropper_force), len(ff.dropper_length), len(ff.dropper_inclination),
+                 len(ff.dropper_names)}
         assert len(sizes) == 1, sizes
         for k in ("dropper_force", "dropper_length", "dropper_inclination"):
-            finite(k, ff[k])
-        assert np.all(ff["dropper_length"] > 0)
-        for k in ("max_deviation_m", "rms_deviation_m", "initial_max_deviation_m"):
-            assert np.isfinite(ff[k]) and ff[k] >= 0, k
+            finite(k, getattr(ff, k))
+        assert np.all(ff.dropper_length > 0)
+        for k in ("max_deviation", "rms_deviation", "initial_max_deviation"):
+            assert np.isfinite(getattr(ff, k)) and getattr(ff, k) >= 0, k
 
 
 def check_interaction(record) -> None:
@@ -372,7 +379,7 @@ def test_zero_sized_global_heap_object_is_refused_without_hanging(starts, tmp_pa
     raw[free + 8:free + 16] = bytes(8)  # its size: 0
     path = tmp_path / "heap.h5"
     path.write_bytes(bytes(raw))
-    code = ("import sys; from catenary_io.hdf5 import read_results\n"
+    code = ("import sys; from catenary_io.results_file import read_results\n"
             "try: read_results(sys.argv[1])\n"
             "except Exception as e: print(type(e).__name__, e)")
     proc = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True,
@@ -383,7 +390,7 @@ def test_zero_sized_global_heap_object_is_refused_without_hanging(starts, tmp_pa
 def test_results_datasets_must_be_finite_unique_and_consistent(starts, tmp_path):
     import h5py
 
-    from catenary_io.hdf5 import read_results
+    from catenary_io.results_file import read_results
 
     edits = {"modes/eigenvalues": (lambda a: np.where(np.arange(len(a)) == 1, np.nan, a),
                                    "expected finite numbers"),
@@ -403,7 +410,7 @@ def test_results_datasets_must_be_finite_unique_and_consistent(starts, tmp_path)
 
 
 def test_read_budget_refuses_a_huge_dataset_before_reading(starts, tmp_path, monkeypatch):
-    from catenary_io.hdf5 import read_results
+    from catenary_io.results_file import read_results
 
     path = _copy(starts, "results", tmp_path)
     monkeypatch.setenv("CATENARY_MAX_ARRAY_BYTES", "1000")

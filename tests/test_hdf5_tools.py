@@ -12,9 +12,10 @@ import pytest
 from catenary_io.design import generate
 from catenary_io.flexbody import write_body
 from catenary_io.h5layout import BODY, RESULTS
-from catenary_io.hdf5 import write_results
 from catenary_io.mesh import build_model
 from catenary_io.presets import en50318
+from catenary_io.results import ResultMesh, Results
+from catenary_io.results_file import write_results
 from solvers.formfinding import form_find
 from solvers.modes import EigenRequest, solve_modes
 from solvers.reduction import craig_bampton, interface_dofs
@@ -25,7 +26,8 @@ def files(tmp_path_factory):
     out = tmp_path_factory.mktemp("h5")
     ff = form_find(build_model(generate(en50318(2))))
     modes = solve_modes(ff.model, ff.static, EigenRequest(0.0, 8.0))
-    results = write_results(out / "results.h5", ff.model, ff.static, modes, ff, "test")
+    results = write_results(out / "results.h5", Results("test", ResultMesh.of(ff.model),
+                                                        ff.static, modes, ff.report))
     pts = ff.model.points
     sup = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
     body = craig_bampton(ff.model, ff.static, interface_dofs(ff.model, sup, (2,)), 10.0,
@@ -97,7 +99,7 @@ def test_damaged_files_are_refused_by_name(files, kind, tmp_path):
 
     from catenary_io.errors import FormatError
     from catenary_io.flexbody import read_body
-    from catenary_io.hdf5 import read_results
+    from catenary_io.results_file import read_results
 
     path = files[kind][0]
     reader = read_results if kind == "results" else read_body

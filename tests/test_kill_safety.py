@@ -121,8 +121,8 @@ def _killed_mid_write(out, tries=8):
 
 
 def test_solve_after_a_kill_cleans_the_killed_temporaries(tmp_path):
-    from catenary_io.hdf5 import read_results
     from catenary_io.op2 import read_op2
+    from catenary_io.results_file import read_results
 
     out = tmp_path / "out"
     left = _killed_mid_write(out)
@@ -134,7 +134,7 @@ def test_solve_after_a_kill_cleans_the_killed_temporaries(tmp_path):
     n_modes = json.loads(res.stdout)["modes"]
     assert n_modes > 0
     assert [len(m) for m in read_op2(out / "results.op2").modes.values()] == [n_modes]
-    assert len(read_results(out / "results.h5")["modes"]) == n_modes
+    assert len(read_results(out / "results.h5").modes) == n_modes
     for name in ("results.vtu", "results.xdmf"):
         ElementTree.parse(out / name)
     for path in out.iterdir():

@@ -7,8 +7,8 @@ import pytest
 from click.testing import CliRunner
 
 from catenary_io.errors import CatenaryError
-from catenary_io.hdf5 import read_results
 from catenary_io.op2 import read_op2
+from catenary_io.results_file import read_results
 from converters.cli import cli
 
 
@@ -35,7 +35,7 @@ def test_op2_and_hdf5_read_back_identically(solved):
     out, _ = solved
     h5 = read_results(out / "results.h5")
     op2 = read_op2(out / "results.op2")
-    static, modes = h5["static"], h5["modes"]
+    static, modes = h5.static, h5.modes
     s2, m2 = op2.statics[1], op2.modes[2]
     assert np.array_equal(s2.node_ids, static.node_ids)
     np.testing.assert_array_equal(s2.displacements, static.displacements.astype(np.float32))
@@ -47,7 +47,7 @@ def test_op2_and_hdf5_read_back_identically(solved):
     np.testing.assert_array_equal(m2.eigenvalues.astype(np.float32),
                                   modes.eigenvalues.astype(np.float32))  # float32 headers
     np.testing.assert_allclose(m2.frequencies, modes.frequencies, rtol=1e-6)
-    assert h5["formfinding"]["max_deviation_m"] < 1e-3
+    assert h5.formfinding.max_deviation < 1e-3
     assert len(static.history) == 1 and static.history[0].converged
 
 
