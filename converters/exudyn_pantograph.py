@@ -29,7 +29,7 @@ modified Newton iterations: at ``dt = 0.5 ms`` the body's dynamic compliance at 
 times ``k_c`` is about 0.003 and a dropper's about 0.01 (EN 50318), so each iteration gains
 two to three digits and the Jacobian of the (linear, diagonal) body is factored once.
 
-Start: the static equilibrium of our engine (:func:`solvers.interaction._static_start`: the
+Start: the static equilibrium of our engine (:func:`solvers.interaction.static_start`: the
 line under the pantographs' static forces, slack droppers included), the pantographs at
 their static state. Records (contact force, head height, contacts in touch, the wire's
 uplift under the contact and at the steady arms) are taken at every step by a post-step
@@ -45,18 +45,24 @@ Numerical damping: Exudyn's generalized-alpha with the spectral radius of our HH
 from __future__ import annotations
 
 import logging
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from catenary_io.contact import InteractionResult, InteractionSettings, Pan, PanTrace
+from catenary_io.contact import InteractionResult, InteractionSettings, Pan
 from catenary_io.errors import InputError, Problem, SolverError
 from solvers.body_engine import DENSE_LIMIT, BodyEngine, BodyLine
 from solvers.dynamics import Integrator
-from solvers.interaction import KMH, _Contacts, _static_start, analysis_section, span_bounds
+from solvers.interaction import (
+    ContactGeometry,
+    Histories,
+    InteractionRun,
+    analysis_section,
+    run_extent,
+    static_start,
+)
 
 log = logging.getLogger(__name__)
 BLOCK_STEPS = 500  # contact slots located at once
@@ -71,35 +77,17 @@ def _exudyn():
     return exu, items
 
 
-def _run_extent(line, pans: list[Pan], s: InteractionSettings) -> tuple[float, int, np.ndarray]:
-    """``(lead0, n_steps, behind)``: where the leading pantograph starts [m], the number of
-    steps and each pantograph's distance behind the leading one, as our engine runs them."""
-    behind = np.array([p.behind for p in pans], float)
-    if np.any(behind < 0):
-        raise InputError("a pantograph's distance behind the leading one must not be negative")
-    bounds = span_bounds(line)
-    x_lo, x_hi = bounds[0], bounds[-1]
-    strip = max(abs(o) for p in pans for o, _ in p.pantograph.strip_points())
-    lead0 = max((s.start if s.start is not None else x_lo) + behind.max(),
-                x_lo + behind.max() + strip)
-    rear_end = min(s.end if s.end is not None else x_hi - behind.max(),
-                   x_hi - strip - behind.max())
-    travel = rear_end - (lead0 - behind.max())
-    if not travel > 0:
-        raise InputError(f"the line ({x_lo:.1f} to {x_hi:.1f} m) is too short for pantographs "
-                         f"{behind.max():.1f} m apart")
-    return float(lead0), int(math.ceil(travel / (s.speed_kmh * KMH) / s.dt)), behind
-
-
 class _ContactForces:
     """The contact object's user functions over ``[eta (r), heads (n_p)]``."""
 
-    def __init__(self, engine: BodyEngine, contacts: _Contacts, positions, H, line, dt):
-        self.engine, self.contacts, self.positions = engine, contacts, positions
+    def __init__(self, run: InteractionRun, H):
+        self.engine, self.contacts, self.positions = run.engine, run.contacts, \
+            run.extent.positions
         self.H = np.asarray(H, float)
-        self.r, self.n_p = engine.n, len(H)
-        self.N0, self.kd = np.asarray(line.N0, float), np.asarray(line.k_dropper, float)
-        self.dt = float(dt)
+        self.r, self.n_p = run.engine.n, len(H)
+        self.N0 = np.asarray(run.line.N0, float)
+        self.kd = np.asarray(run.line.k_dropper, float)
+        self.dt = float(run.settings.dt)
         self._geo: dict = {}
         self._block = (-BLOCK_STEPS, ())
 
@@ -219,11 +207,8 @@ class _Recorder:
 
     def __init__(self, forces: _ContactForces, nodes, T, spos, progress):
         self.forces, self.nodes, self.T, self.progress = forces, nodes, T, progress
-        n_p, k = forces.n_p, len(T)
-        self.F, self.Y = np.zeros((n_p, k)), np.zeros((n_p, k))
-        self.NC, self.W = np.zeros((n_p, k), np.int8), np.full((n_p, k), np.nan)
+        self.hist = Histories.allocate(forces.n_p, len(T), len(spos))
         self.phiS = forces.engine.phi[spos]
-        self.U = np.zeros((k, len(spos)))
         self.done = -1
         self._index = None
         self.slack_steps = self.slack_most = 0  # steps with a slack dropper, most at once
@@ -246,12 +231,14 @@ class _Recorder:
         lam, _, zs, kc, owner = f.contact(self.T[n], q)
         y = f.H + q[f.r:]
         on = lam > 0
-        self.F[:, n] = np.bincount(owner, lam, minlength=f.n_p)
-        self.Y[:, n] = y
-        self.NC[:, n] = np.bincount(owner, on, minlength=f.n_p)
+        h = self.hist
+        h.force[:, n] = np.bincount(owner, lam, minlength=f.n_p)
+        h.head[:, n] = y
+        h.contacts[:, n] = np.bincount(owner, on, minlength=f.n_p)
         up = np.bincount(owner, np.where(on, y[owner] - lam / kc - zs, 0.0), minlength=f.n_p)
-        self.W[:, n] = np.where(self.NC[:, n] > 0, up / np.maximum(self.NC[:, n], 1), np.nan)
-        self.U[n] = self.phiS @ q[:f.r]
+        h.wire_uplift[:, n] = np.where(h.contacts[:, n] > 0,
+                                       up / np.maximum(h.contacts[:, n], 1), np.nan)
+        h.support_uplift[n] = self.phiS @ q[:f.r]
         if len(f.N0):
             slack = int(np.sum(f.N0 + f.kd * (f.engine.PhiD @ q[:f.r]) < 0))
             self.slack_steps += slack > 0
@@ -276,6 +263,40 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
     integration [s], ``slack_steps`` (steps with a slack dropper) and the most droppers
     slack at once."""
     exu, items = _exudyn()
+    line = _body_line(line)
+    t_setup = time.perf_counter()
+    run = _prepare(line, pans, settings)
+    s, engine, n_steps = run.settings, run.engine, run.extent.n_steps
+    eta0, H, _, _ = static_start(engine, run.contacts, run.extent.positions(0.0), run.totals,
+                                 run.line)
+    mbs = exu.SystemContainer().AddSystem()
+    body = _add_body(mbs, items, engine, eta0, run.line.rayleigh)
+    heads = [_add_pantograph(mbs, items, p, f)[0] for p, f in zip(pans, run.totals, strict=True)]
+    forces = _ContactForces(run, H)
+    mbs.AddObject(items.ObjectGenericODE2(nodeNumbers=[body, *heads],
+                                          forceUserFunction=forces.force,
+                                          jacobianUserFunction=forces.jacobian))
+    rec = _Recorder(forces, [body, *heads], run.t, engine.to_z(run.line.support_dofs),
+                    progress)
+    rec.record(mbs, 0.0, np.concatenate([eta0, np.zeros(len(pans))]))
+    mbs.SetPostStepUserFunction(rec.post_step)
+    mbs.Assemble()
+    setup = time.perf_counter() - t_setup
+    wall, cpu, why = _solve(exu, mbs, s, n_steps)
+    if why is not None or rec.done < n_steps:
+        T = run.t
+        raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "
+                          f"{n_steps} (t = {T[rec.done + 1 if rec.done < n_steps else -1]:.4f}"
+                          f" s, leading pantograph at x = "
+                          f"{run.extent.positions(T[rec.done])[0]:.2f} m){why or ''}")
+    log.info("exudyn: %d steps of %d body modes in %.1f s (setup %.1f s)", n_steps, engine.n,
+             wall, setup)
+    return _result(run, rec, setup, (wall, cpu))
+
+
+def _body_line(line: BodyLine | str | Path) -> BodyLine:
+    """The body ``line`` (or the one the file or folder names), refused where Exudyn
+    cannot run it."""
     if isinstance(line, str | Path):
         from converters.simulate import load_line
 
@@ -290,72 +311,54 @@ def run_pantograph_exudyn(line: BodyLine | str | Path, pans: list[Pan],
             f"found by a dense eigensolve of at most {DENSE_LIMIT} coordinates; reduce the "
             "line to fewer or smaller bodies, or run our modal engine on it (catenary "
             "simulate --engine modal --f-cut HZ)", entity=line.name))
-    s = settings
+    return line
+
+
+def _prepare(line: BodyLine, pans: list[Pan], s: InteractionSettings) -> InteractionRun:
+    """The run of ``pans`` on ``line`` as our engine runs it, with the body's modes."""
     if not pans:
         raise InputError("no pantograph to run")
     line.check_run(s.dt, s.start, s.end, s.analysis)
-    lead0, n_steps, behind = _run_extent(line, pans, s)
+    extent = run_extent(line, pans, s)
     analysis = analysis_section(line, s)
-    t_setup = time.perf_counter()
-    engine = BodyEngine(line, Integrator(s.dt, s.alpha))
-    v = s.speed_kmh * KMH
-
-    def positions(t):
-        return lead0 + v * t - behind
-
-    contacts = _Contacts(line, engine, pans, s)
+    integ = Integrator(s.dt, s.alpha)
+    engine = BodyEngine(line, integ)
     totals = np.array([p.pantograph.static_force + p.pantograph.aero_force(s.speed_kmh)
                        for p in pans])
-    eta0, H, _, _ = _static_start(engine, contacts, positions(0.0), totals, line)
+    return InteractionRun(s, integ, line, engine, pans, extent,
+                          ContactGeometry(line, engine, pans, s), totals, analysis,
+                          np.arange(extent.n_steps + 1) * s.dt)
 
-    mbs = exu.SystemContainer().AddSystem()
-    body = _add_body(mbs, items, engine, eta0, line.rayleigh)
-    heads = [_add_pantograph(mbs, items, p, f)[0] for p, f in zip(pans, totals, strict=True)]
-    forces = _ContactForces(engine, contacts, positions, H, line, s.dt)
-    mbs.AddObject(items.ObjectGenericODE2(nodeNumbers=[body, *heads],
-                                          forceUserFunction=forces.force,
-                                          jacobianUserFunction=forces.jacobian))
-    T = np.arange(n_steps + 1) * s.dt
-    rec = _Recorder(forces, [body, *heads], T, engine.to_z(line.support_dofs), progress)
-    rec.record(mbs, 0.0, np.concatenate([eta0, np.zeros(len(pans))]))
-    mbs.SetPostStepUserFunction(rec.post_step)
-    mbs.Assemble()
-    setup = time.perf_counter() - t_setup
+
+def _solve(exu, mbs, s: InteractionSettings, n_steps: int):
+    """Exudyn's time integration: ``(wall, cpu [s], None)``, or the reason as the third
+    when it failed (Exudyn's own error, or '' when it only returned False)."""
     t0, c0 = time.perf_counter(), time.process_time()
     # Exudyn prints to the console (a warning of the user functions' allocations, which
     # are by design, and its failure banner): the library logs and raises instead
     printing = exu.config.printToConsole
     exu.config.printToConsole = False
-    why = ""
+    why = None
     try:
         with threadpool_limits(limits=1):  # small products: threads only lose time
-            ok = mbs.SolveDynamic(_settings(exu, s, n_steps))
+            if not mbs.SolveDynamic(_settings(exu, s, n_steps)):
+                why = ""
     except Exception as exc:  # noqa: BLE001 (Exudyn's own errors: ours names the step)
-        ok, why = False, f": {exc}"
+        why = f": {exc}"
     finally:
         exu.config.printToConsole = printing
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    if not ok or rec.done < n_steps:
-        raise SolverError(f"Exudyn's time integration stopped at step {rec.done + 1} of "
-                          f"{n_steps} (t = {T[rec.done + 1 if rec.done < n_steps else -1]:.4f}"
-                          f" s, leading pantograph at x = {positions(T[rec.done])[0]:.2f} m)"
-                          f"{why}")
-    log.info("exudyn: %d steps of %d body modes in %.1f s (setup %.1f s)", n_steps, engine.n,
-             wall, setup)
-    return _result(s, engine, T, rec, pans, totals, line, analysis, setup, (wall, cpu),
-                   positions)
+    return time.perf_counter() - t0, time.process_time() - c0, why
 
 
-def _result(s, engine, T, rec, pans, totals, line, analysis, setup, times, positions):
-    X = positions(T[:, None]).T
-    traces = [PanTrace(p.name, p.behind, X[i].copy(), rec.F[i].copy(), rec.Y[i].copy(),
-                       rec.NC[i].copy(), float(totals[i]), rec.W[i].copy())
-              for i, p in enumerate(pans)]
-    info = {"engine": "exudyn", "dof": int(engine.n), "steps": len(T) - 1, "dt": s.dt,
+def _result(run: InteractionRun, rec: _Recorder, setup: float,
+            times: tuple[float, float]) -> InteractionResult:
+    s, line, n = run.settings, run.line, len(run.t)
+    info = {"engine": "exudyn", "dof": int(run.engine.n), "steps": n - 1, "dt": s.dt,
             "alpha": s.alpha, "spectral_radius": (1 + s.alpha) / (1 - s.alpha),
             "setup_s": setup, "wall_s": times[0], "cpu_s": times[1],
-            "simulated_s": float(T[-1]),
-            "modes": int(engine.n), "f_cut": None, "rayleigh": list(line.rayleigh),
+            "simulated_s": float(run.t[-1]),
+            "modes": int(run.engine.n), "f_cut": None, "rayleigh": list(line.rayleigh),
             "slack_steps": rec.slack_steps, "slack_droppers_most": rec.slack_most}
-    return InteractionResult(s, "exudyn", T, traces, line.support_x.copy(),
-                             line.support_names, rec.U, analysis, info, True)
+    return InteractionResult(s, "exudyn", run.t, rec.hist.traces(run, n), line.support_x.copy(),
+                             line.support_names, rec.hist.support_uplift, run.analysis, info,
+                             True)

@@ -30,7 +30,8 @@ from catenary_io.model import Model
 from catenary_io.pantograph import read_pantograph
 from solvers import threads
 from solvers.dynamics import LinearLine, linearise
-from solvers.interaction import simulate
+from solvers.engine import InteractionLine
+from solvers.interaction import make_engine, simulate
 from solvers.statistics import ContactStatistics, lowpass, statistics
 
 log = logging.getLogger(__name__)
@@ -92,12 +93,12 @@ class Case:
     files: list[Path]
 
 
-def _run_one(line: LinearLine, pans: list[Pan], settings: InteractionSettings, engine=None):
+def _run_one(line: InteractionLine, pans: list[Pan], settings: InteractionSettings, engine=None):
     result = simulate(line, pans, settings, engine=engine)
     return result, [statistics(result, i) for i in range(len(pans))]
 
 
-def _run_on_worker(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
+def _run_on_worker(line: InteractionLine, pans: list[Pan], settings: InteractionSettings,
                    blas_threads: int):
     """A case on a Dask worker: its task threads share the process, so the BLAS limit is
     the process's, set once rather than around each case (one case ending would restore
@@ -112,18 +113,16 @@ def _pool(layout: threads.SweepLayout) -> ProcessPoolExecutor:
                                initargs=(layout.threads,))
 
 
-def run_cases(line: LinearLine, pans: list[Pan], settings: InteractionSettings,
+def run_cases(line: InteractionLine, pans: list[Pan], settings: InteractionSettings,
               speeds: list[float], *, workers: int | None = None,
               scheduler: str | None = None):
     """``[(result, stats)]`` per speed: in this process for one speed, else in parallel
-    (processes here, or the Dask cluster at ``scheduler``). With the modal engine and no
-    scheduler the speeds share one engine and run here, one after the other: its set-up
-    (the modes) is most of the cost and its compiled loop takes about a second a speed."""
+    (processes here, or the Dask cluster at ``scheduler``). With an engine in modes (the
+    modal engine, or any on a reduced body or chain) and no scheduler the speeds share one
+    engine and run here, one after the other: its set-up (the modes) is most of the cost
+    and its compiled loop takes about a second a speed."""
     cases = [replace(settings, speed_kmh=float(v)) for v in speeds]
-    body = hasattr(line, "check_run")  # a reduced body or chain: its modes, once
-    if (settings.engine == "modal" or body) and not scheduler and len(cases) > 1:
-        from solvers.interaction import make_engine
-
+    if line.in_modes(settings.engine) and not scheduler and len(cases) > 1:
         engine = make_engine(line, settings)
         return [_run_one(line, pans, c, engine) for c in cases]
     if scheduler:
@@ -233,7 +232,7 @@ def is_body(catenary: str) -> bool:
         file_format(p) == "catenary-flexbody"
 
 
-def load_line(catenary: str, *, element_length: float | None = None) -> LinearLine:
+def load_line(catenary: str, *, element_length: float | None = None) -> InteractionLine:
     """The linearised line of ``catenary`` (a file or preset name; a body file or a chain
     folder: the body it holds, see :func:`load_body`); ``element_length`` remeshes a
     preset."""

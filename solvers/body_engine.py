@@ -24,6 +24,9 @@ line (``K^-1`` from a factorisation of the reduced stiffness).
 What a body cannot represent is refused: a track DOF the body holds no row for (a body
 reduced without those nodes), a run outside the body's contact wires, a time step too
 coarse for the body's highest fixed-interface mode (:data:`STEPS_PER_PERIOD`).
+
+:class:`BodyLine` implements :class:`solvers.engine.InteractionLine` and
+:class:`BodyEngine` :class:`solvers.engine.InteractionEngine`.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from catenary_io.body import Chain
 from catenary_io.errors import InputError, Problem, SolverError
 from catenary_io.model import Model
 from catenary_io.track import Track, WireTrack
@@ -137,6 +141,15 @@ class BodyLine:
                     f"({lo:.1f} to {hi:.1f} m): a body carries a pantograph only along the "
                     "line it was reduced from", entity=self.name))
 
+    def in_modes(self, engine: str) -> bool:
+        """A body runs in its modes whichever engine is named."""
+        return True
+
+    def make_engine(self, integrator: Integrator, engine: str, f_cut: float):
+        """:class:`BodyEngine`: every mode ('full'), or those below ``f_cut`` [Hz] with the
+        others' residual flexibility ('modal')."""
+        return BodyEngine(self, integrator, f_cut if engine == "modal" else None)
+
 
 def _body_keys(body) -> np.ndarray:
     return body.node_ids[body.free_dofs // 6] * 6 + body.free_dofs % 6
@@ -179,7 +192,7 @@ def _observation(bodies, maps, n: int, keys: np.ndarray, name: str, dense: bool)
 def body_line(source, track: Track, *, name: str = "") -> BodyLine:
     """The body (:class:`catenary_io.body.ReducedBody`) or chain
     (:class:`catenary_io.body.Chain`) ``source`` with its ``track``."""
-    chain = hasattr(source, "bodies")
+    chain = isinstance(source, Chain)
     if chain:
         maps, n, _ = source.coordinate_map()
         bodies = source.bodies

@@ -25,7 +25,9 @@ Two engines integrate the same equations:
   act through the modes' values at the droppers and the contact wire, plus the truncated
   modes' static flexibility there): about 12x faster than real time on the EN 50318 case.
 
-Both time loops are compiled (:mod:`solvers.time_loop`).
+Both implement :class:`solvers.engine.InteractionEngine` (the line implements
+:class:`solvers.engine.InteractionLine`); their time loops are compiled
+(:mod:`solvers.time_loop`).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers import tension_beam as tb
 from solvers.assembly import element_dofs, element_frames, internal_force, prepare, scatter
+from solvers.engine import ContactTables, LoopState
 from solvers.modes import modes_below, rcm_band
 from solvers.tension_beam import KH_MIN, shape_functions
 
@@ -136,6 +139,20 @@ class LinearLine:
     def spans(self) -> np.ndarray:
         """Support abscissae of the line (sorted, unique) [m]."""
         return np.unique(np.round(self.support_x, 6))
+
+    def check_run(self, dt: float, start, end, analysis) -> None:
+        """Nothing to refuse: the linearised line represents every run along its contact
+        wires (the run's extent is checked by :func:`solvers.interaction.run_extent`)."""
+
+    def in_modes(self, engine: str) -> bool:
+        """The modal engine runs the line in its modes, the full engine in its DOF."""
+        return engine == "modal"
+
+    def make_engine(self, integrator: Integrator, engine: str, f_cut: float):
+        """:class:`FullEngine` ('full') or :class:`ModalEngine` below ``f_cut`` [Hz]."""
+        if engine == "full":
+            return FullEngine(self, integrator)
+        return ModalEngine(self, integrator, f_cut)
 
 
 def linearise(model: Model, static: StaticResult, *, damping_ratio: float | None = None,
@@ -353,9 +370,11 @@ def _band_solve(cb, r):
 
 
 class FullEngine:
-    """Every free DOF; ``K_eff = a0 M + (1 + alpha)(a1 C + K)`` factored once."""
+    """Every free DOF; ``K_eff = a0 M + (1 + alpha)(a1 C + K)`` factored once.
+    ``z``: the free DOF after the reverse Cuthill-McKee permutation ``perm``."""
 
     kind = "full"
+    f_cut = None
 
     def __init__(self, line: LinearLine, integ: Integrator):
         t0 = time.perf_counter()
@@ -387,6 +406,10 @@ class FullEngine:
         log.info("full engine: %d DOF, half-bandwidth %d, %d droppers (%.2f s)", self.n, bw,
                  line.D.shape[1], self.setup_seconds)
 
+    @property
+    def modes(self) -> None:
+        return None
+
     def solve(self, r):
         return _band_solve(self.cb, r)
 
@@ -411,21 +434,40 @@ class FullEngine:
             f[pos] += w * value
         return f
 
-    def contact_tables(self, pos: np.ndarray, pairs=None):
+    def contact_tables(self, pos: np.ndarray, pairs: np.ndarray) -> ContactTables:
         """For contact positions ``pos (k,)`` (engine order, unique): ``R (k, k)`` the
         entries of ``K_eff^-1`` among them, ``G (k, n_d)`` = ``K_eff^-1 D`` there, and
         ``CT (k, n)`` the ``K_eff^-1`` columns at them (``pairs``: unused, every pair
         comes with the columns)."""
         CT = np.ascontiguousarray(_unit_columns(self.solve, self.n, np.asarray(pos)).T)
-        return np.ascontiguousarray(CT[:, pos]), np.ascontiguousarray(self._ZD[pos]), CT
+        return ContactTables(np.ascontiguousarray(CT[:, pos]),
+                             np.ascontiguousarray(self._ZD[pos]), CT)
+
+    def compiled_operators(self, supports: np.ndarray) -> tuple:
+        """:func:`solvers.time_loop.run_full`'s ``operators``."""
+        from solvers.time_loop import DPBTRS
+
+        MK, Dt = self.MK, self.Dt
+        return (DPBTRS, MK.indptr, MK.indices, MK.data, self.cbT, self.lapack_ints.copy(),
+                Dt.indptr, Dt.indices, Dt.data, self.ZDT, np.asarray(self.Gdd), self.line.N0,
+                self.line.k_dropper, np.asarray(supports, np.int64))
+
+    def run_block(self, loop: LoopState, first: int, last: int, slots, tables) -> int:
+        """:func:`solvers.time_loop.run_full` over steps ``first .. last - 1``."""
+        from solvers.time_loop import run_full
+
+        return run_full((first, last, loop.iterations), loop.consts, loop.operators,
+                        tuple(slots), tuple(tables), loop.pans, loop.state, loop.records)
 
     def static_solve(self, f):
+        """``K z = f`` (a sparse LU of the permuted stiffness, made at the first call)."""
         if not hasattr(self, "_klu"):
             p = self.perm
             self._klu = sla.splu(self.line.K[p][:, p].tocsc())
         return self._klu.solve(f)
 
     def values(self, z, positions):
+        """``z`` at the engine positions ``positions``."""
         return z[positions]
 
 
@@ -482,10 +524,16 @@ class ModalEngine:
                  K.shape[0], " + residual flexibility" if residual else "",
                  self.setup_seconds)
 
+    @property
+    def modes(self) -> int:
+        return int(self.n)
+
     def to_z(self, dofs):
+        """The DOF themselves: the loop reads the rows of ``phi`` at them."""
         return np.asarray(dofs)
 
     def contact_op(self, dofs, w):
+        """``(phi_c (n,), dofs, w)``: the contact point's modal row ``w^T phi[dofs]``."""
         ok = dofs >= 0
         d, wt = dofs[ok], w[ok]
         return (wt @ self.phi[d], d, wt)
@@ -494,6 +542,7 @@ class ModalEngine:
         return float(op[0] @ z)
 
     def inject(self, ops, lam, mu):
+        """Modal force of contact forces ``lam`` and dropper corrections ``mu``."""
         f = self.PhiD.T @ mu if len(mu) else np.zeros(self.n)
         for op, value in zip(ops, lam, strict=True):
             f = f + op[0] * value
@@ -516,26 +565,41 @@ class ModalEngine:
         return out
 
     def static_solve(self, f):
+        """``Lambda z = f``: the modes are mass-normalised."""
         return f / self.lam
 
-    def contact_tables(self, dofs: np.ndarray, pairs: np.ndarray):
-        """For contact-wire free DOF ``dofs (k,)`` (unique): ``R (k, k)`` the residual
+    def contact_tables(self, pos: np.ndarray, pairs: np.ndarray) -> ContactTables:
+        """For contact-wire track DOF ``pos (k,)`` (unique): ``R (k, k)`` the residual
         static flexibility over ``1 + alpha`` (what the truncated modes leave of ``K^-1``)
-        at the row pairs ``pairs (p, 2)`` (zero elsewhere), and ``G (k, n_d)`` the
-        elongation of each dropper per unit force at each DOF at the new time (modes
-        through ``K_eff``, plus the residual)."""
+        at the row pairs ``pairs (p, 2)`` (zero elsewhere, and everywhere without the
+        residual), ``G (k, n_d)`` the elongation of each dropper per unit force at each DOF
+        at the new time (modes through ``K_eff``, plus the residual), ``CT`` None."""
         from solvers.time_loop import pair_dots
 
-        dofs = np.asarray(dofs, int)
+        dofs = np.asarray(pos, int)
         G = self.phi[dofs] @ self._dropper_weights
         R = np.zeros((len(dofs), len(dofs)))
         if not self.residual:
-            return R, G
+            return ContactTables(R, G, None)
         a, b = np.asarray(pairs, int).T
         modal = pair_dots(self.phi, dofs[a], dofs[b], 1.0 / self.lam)
         R[a, b] = R[b, a] = (self.kinv(dofs[a], dofs[b]) - modal) / self.c1
         G += self._KinvD[dofs] / self.c1
-        return R, G
+        return ContactTables(R, G, None)
+
+    def compiled_operators(self, supports: np.ndarray) -> tuple:
+        """:func:`solvers.time_loop.run_modal`'s ``operators``."""
+        return (self.lam, self.keff, self.phi, self.PhiD, self.Gdd, self.line.N0,
+                self.line.k_dropper, np.ascontiguousarray(self.phi[supports]))
+
+    def run_block(self, loop: LoopState, first: int, last: int, slots, tables) -> int:
+        """:func:`solvers.time_loop.run_modal` over steps ``first .. last - 1``."""
+        from solvers.time_loop import run_modal
+
+        return run_modal((first, last, loop.iterations), loop.consts, loop.operators,
+                         tuple(slots), (tables.R, tables.G), loop.pans, loop.state,
+                         loop.records)
 
     def values(self, z, positions):
+        """The line's displacement ``phi[positions] z`` at the track DOF ``positions``."""
         return self.phi[positions] @ z

@@ -27,20 +27,30 @@ from __future__ import annotations
 import logging
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from catenary_io.contact import InteractionResult, InteractionSettings, Pan, PanTrace
 from catenary_io.errors import ConvergenceError, InputError, SolverError
 from catenary_io.pantograph import Pantograph
-from solvers.dynamics import FullEngine, Integrator, LinearLine, ModalEngine
+from solvers.dynamics import Integrator
+from solvers.engine import (
+    BlockContacts,
+    ContactSlots,
+    ContactTables,
+    InteractionEngine,
+    InteractionLine,
+    LoopState,
+    StaticContact,
+)
 from solvers.pantograph import matrices
 
 log = logging.getLogger(__name__)
 KMH = 1 / 3.6
 
 
-def span_bounds(line: LinearLine) -> np.ndarray:
+def span_bounds(line: InteractionLine) -> np.ndarray:
     """Span boundaries along the track: the contact wires' ends and the supports [m]."""
     lo = min(w.x[0] for w in line.wires)
     hi = max(w.x[-1] for w in line.wires)
@@ -49,7 +59,9 @@ def span_bounds(line: LinearLine) -> np.ndarray:
     return np.concatenate([[lo], inner, [hi]])
 
 
-def analysis_section(line: LinearLine, s: InteractionSettings) -> tuple[float, float]:
+def analysis_section(line: InteractionLine, s: InteractionSettings) -> tuple[float, float]:
+    """The statistics' section [m]: ``s.analysis``, else the line less ``s.run_in``
+    spans at the start and ``s.run_out`` at the end."""
     if s.analysis is not None:
         a, b = map(float, s.analysis)
         if not b > a:
@@ -63,26 +75,72 @@ def analysis_section(line: LinearLine, s: InteractionSettings) -> tuple[float, f
     return float(bounds[s.run_in]), float(bounds[n - s.run_out])
 
 
-class _Contacts:
-    """The contact points of all pantographs at one time: who touches which wire where."""
 
-    def __init__(self, line, engine, pans, s):
+@dataclass(frozen=True)
+class RunExtent:
+    """Where a run goes: the leading pantograph starts at ``lead0`` [m] and runs at
+    ``speed`` [m/s] for ``n_steps`` steps; ``behind (n_p,)`` [m]: each pantograph's
+    distance behind the leading one."""
+
+    lead0: float
+    speed: float
+    behind: np.ndarray
+    n_steps: int
+
+    def positions(self, t):
+        """Each pantograph's position [m] at the time ``t`` [s]: ``(n_p,)`` for a number,
+        ``(n_t, n_p)`` for ``t (n_t, 1)``."""
+        return self.lead0 + self.speed * t - self.behind
+
+
+def run_extent(line: InteractionLine, pans: list[Pan], s: InteractionSettings) -> RunExtent:
+    """The extent of running ``pans`` along ``line`` with ``s``: from ``s.start`` (default:
+    the contact wires' start) until the rear pantograph reaches ``s.end`` (default: their
+    end), every strip on a contact wire all the time."""
+    behind = np.array([p.behind for p in pans], float)
+    if np.any(behind < 0):
+        raise InputError("a pantograph's distance behind the leading one must not be negative")
+    bounds = span_bounds(line)
+    x_lo, x_hi = bounds[0], bounds[-1]
+    lead0 = (s.start if s.start is not None else x_lo) + behind.max()
+    rear_end = s.end if s.end is not None else x_hi - behind.max()
+    strip = max(abs(o) for p in pans for o, _ in p.pantograph.strip_points())
+    lead0 = max(lead0, x_lo + behind.max() + strip)
+    rear_end = min(rear_end, x_hi - strip - behind.max())
+    travel = rear_end - (lead0 - behind.max())
+    if not travel > 0:
+        raise InputError(f"the line ({x_lo:.1f} to {x_hi:.1f} m) is too short for pantographs "
+                         f"{behind.max():.1f} m apart")
+    v = s.speed_kmh * KMH
+    return RunExtent(lead0, v, behind, int(math.ceil(travel / v / s.dt)))
+
+
+class ContactGeometry:
+    """The contact points of all pantographs: who touches which wire where, at one time
+    (:meth:`at`) or at many (:meth:`slots`). ``line``/``engine``: the line and its engine
+    (:mod:`solvers.engine`); ``pans``: the pantographs; ``settings``: the contact
+    stiffness."""
+
+    def __init__(self, line: InteractionLine, engine: InteractionEngine, pans: list[Pan],
+                 settings: InteractionSettings):
         self.line, self.engine, self.pans = line, engine, pans
-        self.k = s.contact_stiffness
+        self.k = settings.contact_stiffness
         self.strips = [p.pantograph.strip_points() for p in pans]
 
     def at(self, xs):
-        """``(ops, kc, zs, pan)`` of the contacts at pantograph positions ``xs``: the used
-        slots of :meth:`slots` at one time, with the engine's observation of each."""
-        valid, dof, w, zs, kc, owner = (a[0] for a in self.slots(np.asarray(xs, float)[:, None]))
-        ops = [self.engine.contact_op(d, wt) for d, wt in zip(dof[valid], w[valid], strict=True)]
-        return ops, kc[valid], zs[valid], owner[valid]
+        """``(ops, kc, zs, pan)`` of the contacts at pantograph positions ``xs (n_p,)``
+        [m]: the used slots of :meth:`slots` at one time, with the engine's observation
+        of each (:meth:`solvers.engine.InteractionEngine.contact_op`)."""
+        one = ContactSlots(*(a[0] for a in self.slots(np.asarray(xs, float)[:, None])))
+        valid = one.valid
+        ops = [self.engine.contact_op(d, wt)
+               for d, wt in zip(one.dof[valid], one.w[valid], strict=True)]
+        return ops, one.kc[valid], one.zs[valid], one.owner[valid]
 
-    def slots(self, X):
+    def slots(self, X) -> ContactSlots:
         """Every contact slot (pantograph, strip, contact wire; the order of :meth:`at`)
-        at the pantograph positions ``X (n_p, k)``: ``valid``, element DOF ``dof``
-        (constrained ones: 0 with weight 0), weights ``w``, static height ``zs``,
-        stiffness ``kc``, ``owner``; arrays ``(k, slots, ...)``."""
+        at the pantograph positions ``X (n_p, k)`` [m], arrays ``(k, slots, ...)``; held
+        DOF come as DOF 0 with weight 0."""
         cols = []
         for p in range(X.shape[0]):
             for offset, share in self.strips[p]:
@@ -93,10 +151,9 @@ class _Contacts:
                     held = d < 0
                     cols.append((ok, np.where(held, 0, d), np.where(held, 0.0, wts), z,
                                  1.0 / (1.0 / (self.k * share) + local), p))
-        valid, dof, w, zs, kc, owner = (np.stack(c, axis=1) if i < 5 else
-                                        np.broadcast_to(np.array(c), (X.shape[1], len(c)))
-                                        for i, c in enumerate(zip(*cols, strict=True)))
-        return valid, dof, w, zs, kc, np.ascontiguousarray(owner)
+        valid, dof, w, zs, kc, owner = zip(*cols, strict=True)
+        owner = np.ascontiguousarray(np.broadcast_to(np.array(owner), (X.shape[1], len(cols))))
+        return ContactSlots(*(np.stack(c, axis=1) for c in (valid, dof, w, zs, kc)), owner)
 
 
 def _pan_system(p: Pantograph, integ: Integrator):
@@ -107,8 +164,10 @@ def _pan_system(p: Pantograph, integ: Integrator):
     return M, C, K, inv
 
 
-def _static_start(engine, contacts, xs, totals, line):
-    """Equilibrium of the line under the pantographs' static forces (active sets)."""
+def static_start(engine: InteractionEngine, contacts: ContactGeometry, xs: np.ndarray,
+                 totals: np.ndarray, line: InteractionLine) -> StaticContact:
+    """The line in equilibrium under the pantographs' static forces ``totals (n_p,)`` [N]
+    at their positions ``xs (n_p,)`` [m]: contacts and slack droppers by active sets."""
     ops, kc, zs, owner = contacts.at(xs)
     n_p = len(xs)
     nd = len(line.N0)
@@ -163,26 +222,21 @@ def _static_start(engine, contacts, xs, totals, line):
         new_active = gaps > 0
         new_slack = sorted(np.where(N < 0)[0].tolist())
         if np.array_equal(new_active, active) and new_slack == slack:
-            return z, H, lam, mu
+            return StaticContact(z, H, lam, mu)
         active, slack = new_active, new_slack
     raise ConvergenceError("static contact at the start: the active sets of contacts and "
                            "slack droppers did not settle in 50 iterations")
 
 
-def make_engine(line, s: InteractionSettings):
+def make_engine(line: InteractionLine, s: InteractionSettings) -> InteractionEngine:
     """The engine ``s.engine`` names for ``line``. On a reduced body or chain
     (:class:`solvers.body_engine.BodyLine`) 'full' integrates every mode of the body and
     'modal' those below ``s.f_cut`` plus the others' residual flexibility."""
-    integ = Integrator(s.dt, s.alpha)
-    if hasattr(line, "check_run"):
-        from solvers.body_engine import BodyEngine
-
-        return BodyEngine(line, integ, s.f_cut if s.engine == "modal" else None)
-    return FullEngine(line, integ) if s.engine == "full" else ModalEngine(line, integ, s.f_cut)
+    return line.make_engine(Integrator(s.dt, s.alpha), s.engine, s.f_cut)
 
 
-def simulate(line: LinearLine, pans: list[Pan], settings: InteractionSettings, *,
-             engine=None, progress=None) -> InteractionResult:
+def simulate(line: InteractionLine, pans: list[Pan], settings: InteractionSettings, *,
+             engine: InteractionEngine | None = None, progress=None) -> InteractionResult:
     """Run ``pans`` along ``line``. ``engine``: a prepared engine to reuse (same dt/alpha).
 
     The time loop runs on one core: its many small BLAS calls only lose time to threads
@@ -193,84 +247,117 @@ def simulate(line: LinearLine, pans: list[Pan], settings: InteractionSettings, *
         return _simulate(line, pans, settings, engine, progress)
 
 
+@dataclass(frozen=True)
+class InteractionRun:
+    """One run as its loop, its failure and its result read it: the settings, the HHT
+    constants, the line and its engine, the pantographs, where they run, their contact
+    geometry, static plus aerodynamic forces, the statistics' section and the times."""
+
+    settings: InteractionSettings
+    integrator: Integrator
+    line: InteractionLine
+    engine: InteractionEngine
+    pans: list[Pan]
+    extent: RunExtent
+    contacts: ContactGeometry
+    totals: np.ndarray  # (n_p,) static plus aerodynamic force [N]
+    analysis: tuple[float, float]
+    t: np.ndarray  # (n_t,) [s]
+
+
+@dataclass
+class Histories:
+    """The records of every step, allocated once and filled in place by the time loop:
+    ``(n_p, n_t)`` per pantograph, ``support_uplift (n_t, n_s)`` [m] the contact wire's
+    dynamic uplift at the steady arms."""
+
+    force: np.ndarray  # [N]
+    head: np.ndarray  # [m]
+    contacts: np.ndarray  # int8
+    wire_uplift: np.ndarray  # [m], NaN without contact
+    support_uplift: np.ndarray
+
+    @classmethod
+    def allocate(cls, n_p: int, n_t: int, n_s: int) -> Histories:
+        return cls(np.zeros((n_p, n_t)), np.zeros((n_p, n_t)), np.zeros((n_p, n_t), np.int8),
+                   np.full((n_p, n_t), np.nan), np.zeros((n_t, n_s)))
+
+    def traces(self, run: InteractionRun, k: int) -> list[PanTrace]:
+        """The pantographs' traces of the first ``k`` steps (copies)."""
+        X = run.extent.positions(run.t[:, None]).T  # (n_p, n_t)
+        return [PanTrace(p.name, p.behind, X[i, :k].copy(), self.force[i, :k].copy(),
+                         self.head[i, :k].copy(), self.contacts[i, :k].copy(),
+                         float(run.totals[i]), self.wire_uplift[i, :k].copy())
+                for i, p in enumerate(run.pans)]
+
+
 def _simulate(line, pans, settings, engine, progress) -> InteractionResult:
     s = settings
     if not pans:
         raise InputError("no pantograph to run")
     integ = Integrator(s.dt, s.alpha)
     t_setup = time.perf_counter()
-    if hasattr(line, "check_run"):  # a reduced body or chain: what it cannot represent
-        line.check_run(s.dt, s.start, s.end, s.analysis)
+    line.check_run(s.dt, s.start, s.end, s.analysis)
     if engine is None:
         engine = make_engine(line, s)
     setup = time.perf_counter() - t_setup
-    v = s.speed_kmh * KMH
-    behind = np.array([p.behind for p in pans], float)
-    if np.any(behind < 0):
-        raise InputError("a pantograph's distance behind the leading one must not be negative")
-    bounds = span_bounds(line)
-    x_lo, x_hi = bounds[0], bounds[-1]
-    lead0 = (s.start if s.start is not None else x_lo) + behind.max()
-    rear_end = s.end if s.end is not None else x_hi - behind.max()
-    strip = max(abs(o) for p in pans for o, _ in p.pantograph.strip_points())
-    lead0 = max(lead0, x_lo + behind.max() + strip)
-    rear_end = min(rear_end, x_hi - strip - behind.max())
-    travel = rear_end - (lead0 - behind.max())
-    if not travel > 0:
-        raise InputError(f"the line ({x_lo:.1f} to {x_hi:.1f} m) is too short for pantographs "
-                         f"{behind.max():.1f} m apart")
-    analysis = analysis_section(line, s)
-    n_steps = int(math.ceil(travel / v / s.dt))
-    contacts = _Contacts(line, engine, pans, s)
+    extent = run_extent(line, pans, s)
     totals = np.array([p.pantograph.static_force + p.pantograph.aero_force(s.speed_kmh)
                        for p in pans])
-
-    def positions(t):
-        return lead0 + v * t - behind
-
-    z, H, lam, mu = _static_start(engine, contacts, positions(0.0), totals, line)
-    ops, kc, zs, owner = contacts.at(positions(0.0))
-    f_prev = engine.inject(ops, lam, mu)
-    pan_sys = [_pan_system(p.pantograph, integ) for p in pans]
-
-    n_p = len(pans)
-    T = np.arange(n_steps + 1) * s.dt
-    X = positions(T[:, None]).T  # (n_p, n_t)
-    F = np.zeros((n_p, n_steps + 1))
-    Y = np.zeros((n_p, n_steps + 1))
-    NC = np.zeros((n_p, n_steps + 1), np.int8)
-    W = np.full((n_p, n_steps + 1), np.nan)
-    F[:, 0] = [lam[owner == p].sum() for p in range(n_p)]
-    Y[:, 0] = H
-    NC[:, 0] = [int(np.sum((owner == p) & (lam > 0))) for p in range(n_p)]
-    spos = engine.to_z(line.support_dofs)
-    U = np.zeros((n_steps + 1, len(spos)))
-    U[0] = engine.values(z, spos)
-
+    run = InteractionRun(s, integ, line, engine, pans, extent,
+                         ContactGeometry(line, engine, pans, s), totals,
+                         analysis_section(line, s), np.arange(extent.n_steps + 1) * s.dt)
+    hist, loop = _start(run)
     t0 = time.perf_counter()
-    n_done, failed = _compiled_steps(engine, integ, line, contacts, positions, T, s, pan_sys,
-                                     totals, H, z, f_prev, F, Y, NC, W, U, spos, progress)
+    n_done, failed = _compiled_steps(run, loop, progress)
     wall = time.perf_counter() - t0
     if failed:
-        raise _failure(failed, T, positions, s, engine, X, F, Y, NC, W, U, pans, totals, line,
-                       analysis, setup, wall,
+        raise _failure(run, hist, failed, (setup, wall),
                        f"the active sets of the contacts and {len(line.N0)} droppers did "
                        f"not settle in {s.max_active_set_iterations} iterations")
-    return _result(s, engine, T, X, F, Y, NC, W, U, pans, totals, line, analysis, n_done,
-                   setup, wall, True)
+    return _result(run, hist, n_done, (setup, wall), True)
 
 
-def _failure(n, T, positions, s, engine, X, F, Y, NC, W, U, pans, totals, line, analysis,
-             setup, wall, why) -> ConvergenceError:
-    """The error for contacts that did not settle at step ``n``; it keeps the result up to
-    the step before as ``partial``."""
-    x = positions(T[n])[0]
-    log.error("step %d (t = %.4f s, x = %.2f m): %s", n, T[n], x, why)
-    err = ConvergenceError(f"contact at step {n} (t = {T[n]:.4f} s, leading pantograph at "
-                           f"x = {x:.2f} m): {why}; the result up to step {n - 1} is kept")
-    err.partial = _result(s, engine, T, X, F, Y, NC, W, U, pans, totals, line, analysis, n - 1,
-                          setup, wall, False)
-    return err
+def _start(run: InteractionRun) -> tuple[Histories, LoopState]:
+    """The records of step 0 and the compiled loop's state, from the static start."""
+    engine, line, n_p = run.engine, run.line, len(run.pans)
+    x0 = run.extent.positions(0.0)
+    z, H, lam, mu = static_start(engine, run.contacts, x0, run.totals, line)
+    ops, _, _, owner = run.contacts.at(x0)
+    f_prev = engine.inject(ops, lam, mu)
+    spos = engine.to_z(line.support_dofs)
+    hist = Histories.allocate(n_p, len(run.t), len(spos))
+    hist.force[:, 0] = [lam[owner == p].sum() for p in range(n_p)]
+    hist.head[:, 0] = H
+    hist.contacts[:, 0] = [int(np.sum((owner == p) & (lam > 0))) for p in range(n_p)]
+    hist.support_uplift[0] = engine.values(z, spos)
+    return hist, _loop_state(run, z, f_prev, H, hist, spos)
+
+
+def _loop_state(run: InteractionRun, z, f_prev, H, hist: Histories, spos) -> LoopState:
+    """The compiled loop's arrays (:class:`solvers.engine.LoopState`) at the start:
+    the line at ``z`` with the previous force ``f_prev``, the heads at ``H``."""
+    integ, line = run.integrator, run.line
+    pan_sys = [_pan_system(p.pantograph, integ) for p in run.pans]
+    n_p = len(pan_sys)
+    m = max(len(ps[0]) for ps in pan_sys)
+    pad = np.zeros((4, n_p, m, m))
+    for p, ps in enumerate(pan_sys):
+        k = len(ps[0])
+        for j in range(4):
+            pad[j, p, :k, :k] = ps[j]
+    consts = np.array([integ.dt, integ.beta, integ.gamma, integ.a0, integ.a1, integ.alpha,
+                       *line.rayleigh])
+    state = [np.ascontiguousarray(a, float) for a in (z, np.zeros_like(z), np.zeros_like(z),
+                                                        f_prev)]
+    q, qv, qa = np.zeros((3, n_p, m))
+    totals = np.asarray(run.totals, float)
+    slack = np.zeros(len(line.N0), np.bool_)
+    return LoopState(consts, (*pad, totals, np.asarray(H, float)),
+                     (*state, q, qv, qa, totals.copy(), slack),
+                     (hist.force, hist.head, hist.contacts, hist.wire_uplift,
+                      hist.support_uplift),
+                     run.engine.compiled_operators(spos), run.settings.max_active_set_iterations)
 
 
 def _row_pairs(valid, row) -> np.ndarray:
@@ -289,90 +376,66 @@ def _row_pairs(valid, row) -> np.ndarray:
 BLOCK_METRES = 50.0  # travel per block of the compiled loop (its tables' extent)
 
 
-def _compiled_steps(engine, integ, line, contacts, positions, T, s, pan_sys, totals, H, z,
-                    f_prev, F, Y, NC, W, U, spos, progress):
-    """The time loop, compiled (:mod:`solvers.time_loop`), in blocks of steps (progress is
-    reported between blocks). Returns ``(steps done, failed step or 0)``."""
-    from solvers.time_loop import DPBTRS, run_full, run_modal
+def _block(run: InteractionRun, first: int,
+           last: int) -> tuple[BlockContacts, ContactTables]:
+    """The contact slots of steps ``first .. last`` in the engine's order and the block's
+    influence tables at their unique DOF."""
+    geo = run.contacts.slots(run.extent.positions(run.t[first:last + 1, None]).T)
+    dof = run.engine.to_z(geo.dof)
+    used = dof[geo.valid]  # (contacts, 4)
+    uniq, inverse = (np.unique(used, return_inverse=True) if used.size
+                     else (np.zeros(1, int), np.zeros(0, int)))
+    row = np.zeros(dof.shape, int)
+    row[geo.valid] = inverse.reshape(used.shape)
+    block = BlockContacts(geo.valid, np.ascontiguousarray(dof), np.ascontiguousarray(geo.w),
+                          row, geo.zs, geo.kc, geo.owner)
+    return block, run.engine.contact_tables(uniq, _row_pairs(geo.valid, row))
 
-    n_steps = len(T) - 1
-    n_p = len(pan_sys)
-    m = max(len(ps[0]) for ps in pan_sys)
-    pad = np.zeros((4, n_p, m, m))
-    for p, ps in enumerate(pan_sys):
-        k = len(ps[0])
-        for j in range(4):
-            pad[j, p, :k, :k] = ps[j]
-    Mp, Cp, Kp, Pinv = pad
-    consts = np.array([integ.dt, integ.beta, integ.gamma, integ.a0, integ.a1, integ.alpha,
-                       *line.rayleigh])
-    state = [np.ascontiguousarray(a, float) for a in (z, np.zeros_like(z), np.zeros_like(z),
-                                                        f_prev)]
-    q, qv, qa = np.zeros((3, n_p, m))
-    Lprev = np.asarray(totals, float).copy()
-    slack = np.zeros(len(line.N0), np.bool_)
-    pans = (Mp, Cp, Kp, Pinv, np.asarray(totals, float), np.asarray(H, float))
-    tail = (*state, q, qv, qa, Lprev, slack, F, Y, NC, W, U)
-    modal = engine.kind != "full"  # the modal loop: the line's modes, or a body's
-    if modal:
-        head = (engine.lam, engine.keff, engine.phi, engine.PhiD, engine.Gdd)
-        obs = np.ascontiguousarray(engine.phi[spos])
-    else:
-        MK, Dt = engine.MK, engine.Dt
-        head = (DPBTRS, MK.indptr, MK.indices, MK.data, engine.cbT, engine.lapack_ints.copy(),
-                Dt.indptr, Dt.indices, Dt.data, engine.ZDT, np.asarray(engine.Gdd))
-        obs = np.asarray(spos, np.int64)
-    v = s.speed_kmh * KMH
-    per_block = max(1, int(BLOCK_METRES / (v * s.dt)))
+
+def _compiled_steps(run: InteractionRun, loop: LoopState, progress) -> tuple[int, int]:
+    """The time loop, compiled (the engine's :meth:`run_block`), in blocks of steps
+    (progress is reported between blocks). Returns ``(steps done, failed step or 0)``."""
+    s, n_steps = run.settings, run.extent.n_steps
+    per_block = max(1, int(BLOCK_METRES / (run.extent.speed * s.dt)))
     first = 1
     while first <= n_steps:
         last = min(n_steps, first + per_block - 1)
-        valid, dof, w, zs, kc, owner = contacts.slots(positions(T[first:last + 1, None]).T)
-        if not modal:
-            dof = engine.to_z(dof)
-        used = dof[valid]  # (contacts, 4)
-        uniq, inverse = (np.unique(used, return_inverse=True) if used.size
-                         else (np.zeros(1, int), np.zeros(0, int)))
-        row = np.zeros(dof.shape, int)
-        row[valid] = inverse.reshape(used.shape)
-        slots = (valid, np.ascontiguousarray(dof), np.ascontiguousarray(w), row, zs, kc,
-                 owner)
-        if modal:
-            R, G = engine.contact_tables(uniq, _row_pairs(valid, row))
-            failed = run_modal(first, last + 1, first, consts, *head, line.N0,
-                               line.k_dropper, *slots, R, G, *pans, *tail, obs,
-                               s.max_active_set_iterations)
-        else:
-            R, G, CT = engine.contact_tables(uniq)
-            failed = run_full(first, last + 1, first, consts, *head, line.N0, line.k_dropper,
-                              *slots, R, G, CT, *pans, *tail, obs,
-                              s.max_active_set_iterations)
+        failed = run.engine.run_block(loop, first, last + 1, *_block(run, first, last))
         if failed == -2:
             raise SolverError("the banded solve of the time integrator failed (LAPACK "
                               "dpbtrs)")
         if failed >= 0:
             return failed - 1, failed
         log.info("interaction %s km/h: %3.0f %% (t = %.2f s, x = %.1f m)", s.speed_kmh,
-                 100 * last / n_steps, T[last], positions(T[last])[0])
+                 100 * last / n_steps, run.t[last], run.extent.positions(run.t[last])[0])
         if progress:
             progress(last / n_steps)
         first = last + 1
     return n_steps, 0
 
 
-def _result(s, engine, T, X, F, Y, NC, W, U, pans, totals, line, analysis, n_done, setup, wall,
-            complete):
+def _failure(run: InteractionRun, hist: Histories, n: int, times: tuple[float, float],
+             why: str) -> ConvergenceError:
+    """The error for contacts that did not settle at step ``n``; it keeps the result up to
+    the step before as ``partial``. ``times``: set-up and loop wall time [s]."""
+    t = run.t[n]
+    x = run.extent.positions(t)[0]
+    log.error("step %d (t = %.4f s, x = %.2f m): %s", n, t, x, why)
+    err = ConvergenceError(f"contact at step {n} (t = {t:.4f} s, leading pantograph at "
+                           f"x = {x:.2f} m): {why}; the result up to step {n - 1} is kept")
+    err.partial = _result(run, hist, n - 1, times, False)
+    return err
+
+
+def _result(run: InteractionRun, hist: Histories, n_done: int, times: tuple[float, float],
+            complete: bool) -> InteractionResult:
+    """The result of the first ``n_done`` steps; ``times``: set-up and loop wall time [s]."""
+    s, engine, line = run.settings, run.engine, run.line
     k = n_done + 1
-    traces = [PanTrace(p.name, p.behind, X[i, :k].copy(), F[i, :k].copy(), Y[i, :k].copy(),
-                       NC[i, :k].copy(), float(totals[i]), W[i, :k].copy())
-              for i, p in enumerate(pans)]
     info = {"engine": engine.kind, "dof": int(engine.n), "steps": int(n_done),
-            "dt": s.dt, "alpha": s.alpha, "setup_s": setup, "wall_s": wall,
-            "simulated_s": float(T[n_done]),
-            "modes": int(engine.n) if engine.kind != "full" else None,
-            "f_cut": engine.f_cut if engine.kind != "full" else None,
+            "dt": s.dt, "alpha": s.alpha, "setup_s": times[0], "wall_s": times[1],
+            "simulated_s": float(run.t[n_done]), "modes": engine.modes, "f_cut": engine.f_cut,
             "rayleigh": list(line.rayleigh)}
-    return InteractionResult(s, engine.kind, T[:k].copy(), traces, line.support_x.copy(),
-                             line.support_names, U[:k].copy(), analysis, info, complete)
-
-
+    return InteractionResult(s, engine.kind, run.t[:k].copy(), hist.traces(run, k),
+                             line.support_x.copy(), line.support_names,
+                             hist.support_uplift[:k].copy(), run.analysis, info, complete)

@@ -21,6 +21,13 @@ stiffness; and per block the tables ``R`` (influence among the block's contact D
 residual flexibility for the modal engine, ``K_eff^-1`` for the full one), ``G`` (each
 contact DOF's influence on every dropper's elongation), and for the full engine the
 ``K_eff^-1`` columns there.
+
+Argument lists: numba's nopython functions take arrays, scalars and tuples of them, not
+objects (a jitclass cannot be cached), so the loops take the groups of
+:class:`solvers.engine.LoopState` as tuples, and the per-step helpers below (compiled
+functions the loops call, the active sets' pieces inlined) take the arrays they read and
+write one by one: long lists, but each array named where it is used, with no allocation
+or indirection in the step.
 """
 
 from __future__ import annotations
@@ -294,14 +301,20 @@ def _line_predict(consts, z, zv, za, up, vp, xM, xK):
 
 
 @njit(cache=True)
-def run_modal(first, last, k0, consts, lam, keff, phi, PhiD, Gdd, N0, kd,
-              valid, dof, w, row, zs, kc, owner, R, G,
-              Mp, Cp, Kp, Pinv, totals, H,
-              z, zv, za, fprev, q, qv, qa, Lprev, slack,
-              F, Y, NC, W, U, phiS, iters):
-    """Advance steps ``first .. last - 1`` (global numbers; slot arrays are indexed by
-    ``step - k0``). Returns -1, or the step whose active sets did not settle (the state
-    is then that of the step before)."""
+def run_modal(steps, consts, operators, slots, tables, pans, state, records):
+    """Advance steps ``first .. last - 1`` of ``steps = (first, last, iterations)``
+    (slot arrays indexed by ``step - first``; ``iterations``: the active sets' limit).
+    Returns -1, or the step whose active sets did not settle (the state is then that of
+    the step before). The groups of :class:`solvers.engine.LoopState` come as tuples
+    (module docstring), ``operators = (lam, keff, phi, PhiD, Gdd, N0, kd, phiS)``,
+    ``slots`` a :class:`solvers.engine.BlockContacts`, ``tables = (R, G)``."""
+    first, last, iters = steps
+    lam, keff, phi, PhiD, Gdd, N0, kd, phiS = operators
+    valid, dof, w, row, zs, kc, owner = slots
+    R, G = tables
+    Mp, Cp, Kp, Pinv, totals, H = pans
+    z, zv, za, fprev, q, qv, qa, Lprev, slack = state
+    F, Y, NC, W, U = records
     dt, gamma, a0, al = consts[0], consts[2], consts[3], consts[5]
     c1 = 1.0 + al
     nm, nd, C = lam.size, N0.size, valid.shape[1]
@@ -309,7 +322,7 @@ def run_modal(first, last, k0, consts, lam, keff, phi, PhiD, Gdd, N0, kd,
     vec = np.zeros((C, nm))
     gap0, lamc, Acc, Gcd, mu, heads, comp, qu, qvv, qs = _scratch(valid, N0, Mp)
     for n in range(first, last):
-        s = n - k0
+        s = n - first
         _line_predict(consts, z, zv, za, up, vp, xM, xK)
         for k in range(nm):
             zsp[k] = (xM[k] + lam[k] * xK[k] - al * fprev[k]) / keff[k]
@@ -377,16 +390,21 @@ def _band_solve(dpbtrs, cbT, ints, x):
 
 
 @njit(cache=True)
-def run_full(first, last, k0, consts, dpbtrs, MKp, MKi, MKx, cbT, ints, Dp, Di, Dx, ZDT, Gdd,
-             N0, kd,
-             valid, dof, w, row, zs, kc, owner, R, G, CT,
-             Mp, Cp, Kp, Pinv, totals, H,
-             z, zv, za, fprev, q, qv, qa, Lprev, slack,
-             F, Y, NC, W, U, spos, iters):
-    """:func:`run_modal` for the full engine (-2: the banded solve failed). ``dpbtrs``,
-    ``cbT``, ``ints``: see :func:`_band_solve`; ``MK*``: CSR of ``[M | K]``; ``D*``: CSR of
-    the droppers' elongation rows; ``ZDT = (K_eff^-1 D)^T``; ``CT (k, n)``: ``K_eff^-1``
-    columns at the block's contact positions (rows of ``R`` and ``G``)."""
+def run_full(steps, consts, operators, slots, tables, pans, state, records):
+    """:func:`run_modal` for the full engine (-2: the banded solve failed), with
+    ``operators = (dpbtrs, MKp, MKi, MKx, cbT, ints, Dp, Di, Dx, ZDT, Gdd, N0, kd, spos)``
+    (:meth:`solvers.dynamics.FullEngine.compiled_operators`): ``dpbtrs``, ``cbT``,
+    ``ints``: see :func:`_band_solve`; ``MK*``: CSR of ``[M | K]``; ``D*``: CSR of the
+    droppers' elongation rows; ``ZDT = (K_eff^-1 D)^T``; ``spos``: the supports'
+    positions; and ``tables = (R, G, CT)``, ``CT (k, n)`` the ``K_eff^-1`` columns at the
+    block's contact positions (rows of ``R`` and ``G``)."""
+    first, last, iters = steps
+    dpbtrs, MKp, MKi, MKx, cbT, ints, Dp, Di, Dx, ZDT, Gdd, N0, kd, spos = operators
+    valid, dof, w, row, zs, kc, owner = slots
+    R, G, CT = tables
+    Mp, Cp, Kp, Pinv, totals, H = pans
+    z, zv, za, fprev, q, qv, qa, Lprev, slack = state
+    F, Y, NC, W, U = records
     dt, gamma, a0, al = consts[0], consts[2], consts[3], consts[5]
     c1 = 1.0 + al
     n_dof, nd, C = z.size, N0.size, valid.shape[1]
@@ -395,7 +413,7 @@ def run_full(first, last, k0, consts, dpbtrs, MKp, MKi, MKx, cbT, ints, Dp, Di, 
     sd = np.zeros(nd)
     gap0, lamc, Acc, Gcd, mu, heads, comp, qu, qvv, qs = _scratch(valid, N0, Mp)
     for n in range(first, last):
-        s = n - k0
+        s = n - first
         _line_predict(consts, z, zv, za, up, vp, xx[:n_dof], xx[n_dof:])
         for i in range(n_dof):
             acc = -al * fprev[i]
