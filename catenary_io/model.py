@@ -63,11 +63,26 @@ def read_only(a, dtype, shape=(-1,)) -> np.ndarray:
     out = np.asarray(a, dtype=dtype).reshape(shape)
     if isinstance(a, np.ndarray) and np.may_share_memory(out, a) and _writable(a):
         out = out.copy()
+    return _freeze(out)
+
+
+def _freeze(out: np.ndarray) -> np.ndarray:
+    """``out`` and the temporaries it views (all the model's own) made read-only."""
     view = out
-    while isinstance(view, np.ndarray):  # out and the temporaries it views: all ours
+    while isinstance(view, np.ndarray):
         view.setflags(write=False)
         view = view.base
     return out
+
+
+class _ReadOnlyArrays:
+    """Arrays read-only again after unpickling or ``copy.deepcopy`` (a worker process's
+    model), which restore the fields without ``__post_init__``."""
+
+    def __setstate__(self, state: dict):
+        for name, value in state.items():
+            object.__setattr__(self, name,
+                               _freeze(value) if isinstance(value, np.ndarray) else value)
 
 
 def _ints(a) -> np.ndarray:
@@ -128,7 +143,7 @@ class Wire:
 
 
 @dataclass(frozen=True)
-class Nodes:
+class Nodes(_ReadOnlyArrays):
     """Node ids ``(n,)`` and coordinates ``xyz`` ``(n, 3)`` [m]."""
 
     ids: np.ndarray
@@ -147,7 +162,7 @@ class Nodes:
 
 
 @dataclass(frozen=True)
-class Elements:
+class Elements(_ReadOnlyArrays):
     """Two-node line elements: ids ``(m,)``, node ids ``(m, 2)``, wire index ``(m,)``."""
 
     ids: np.ndarray
@@ -164,7 +179,7 @@ class Elements:
 
 
 @dataclass(frozen=True)
-class SurveyPoints:
+class SurveyPoints(_ReadOnlyArrays):
     """The target geometry: surveyed/designed points, the node each became, and roles.
 
     ``xyz`` ``(p, 3)`` [m]; ``mass`` ``(p,)`` [kg], NaN where the component's mass applies.
@@ -191,7 +206,7 @@ class SurveyPoints:
 
 
 @dataclass(frozen=True)
-class PointMasses:
+class PointMasses(_ReadOnlyArrays):
     """Lumped masses [kg] at nodes, with their kind and a label naming what they are."""
 
     node: np.ndarray
@@ -210,7 +225,7 @@ class PointMasses:
 
 
 @dataclass(frozen=True)
-class Springs:
+class Springs(_ReadOnlyArrays):
     """Grounded translational springs: node ``(k,)``, stiffness ``(k, 3)`` [N/m] (x, y, z)."""
 
     node: np.ndarray
@@ -232,7 +247,7 @@ class Springs:
 
 
 @dataclass(frozen=True)
-class Constraints:
+class Constraints(_ReadOnlyArrays):
     """Fixed DOF: node ``(c,)`` and mask ``(c, 6)`` over (ux, uy, uz, rx, ry, rz)."""
 
     node: np.ndarray
@@ -247,7 +262,7 @@ class Constraints:
 
 
 @dataclass(frozen=True)
-class Forces:
+class Forces(_ReadOnlyArrays):
     """Anchor tension forces: node ``(t,)``, force ``(t, 3)`` [N], the wire each tensions."""
 
     node: np.ndarray
@@ -268,7 +283,7 @@ def _empty_points() -> SurveyPoints:
 
 
 @dataclass(frozen=True)
-class Model:
+class Model(_ReadOnlyArrays):
     """A validated catenary model (see the module docstring for conventions)."""
 
     name: str

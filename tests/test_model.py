@@ -1,7 +1,9 @@
 """Construction-time checks of the model: each names the offending entity; its arrays are
 read-only and edits give new models."""
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -150,6 +152,17 @@ def test_every_array_of_a_model_refuses_an_in_place_write():
         m.nodes.xyz[:, 2] += 1.0
     with pytest.raises(ValueError, match="read-only"):
         np.multiply(m.unstressed_length, 2.0, out=m.unstressed_length)
+
+
+@pytest.mark.parametrize("copied", [lambda m: pickle.loads(pickle.dumps(m)), copy.deepcopy],
+                         ids=["pickle", "deepcopy"])
+def test_a_pickled_or_deep_copied_model_keeps_its_arrays_read_only(copied):
+    m = every_table()
+    other = copied(m)  # how a worker process gets its model
+    arrays = model_arrays(other)
+    assert len(arrays) == 28 and not any(a.flags.writeable for a in arrays.values())
+    for name, a in model_arrays(m).items():
+        np.testing.assert_array_equal(arrays[name], a, err_msg=name)
 
 
 def test_the_callers_arrays_stay_writable_and_cannot_change_the_model():
