@@ -4,7 +4,8 @@ These are the data types the reduction (:mod:`solvers.reduction`, :mod:`solvers.
 builds and the body files (:mod:`catenary_io.flexbody`, :mod:`catenary_io.chain_file`)
 read and write. Their methods are the arithmetic a consumer of a body needs: the
 stiffness and mass at other tensions, the frequencies, Rayleigh damping, a chain's
-assembled matrices.
+assembled matrices. The bodies are frozen, their checks (:class:`Checks`) read-only: new
+checks make a new body (``body.with_checks(new)``).
 
 Samples of a line regulated at other tensions, and their interpolation. A body
 *regulated* over a tension range (``craig_bampton(..., regulated=True)``) carries the
@@ -25,6 +26,8 @@ reduced matrices of the line form-found again at sample tension scales ``s``
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,6 +36,38 @@ import scipy.sparse as sp
 from catenary_io.errors import InputError
 
 SAMPLE_POINTS = 4  # samples interpolated between (a cubic in 1 / scale)
+
+
+class Checks(Mapping):
+    """The checks of a body or a chain: a read-only ``{name: value}`` (numbers, text,
+    read-only arrays) in the order they were made. New checks make new ones:
+    ``checks | new`` (``new`` wins), or a body's ``with_checks(new)``."""
+
+    def __init__(self, items: Mapping | None = None):
+        self._items = {k: _read_only(v) for k, v in dict(items or {}).items()}
+
+    def __getitem__(self, name: str):
+        return self._items[name]
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __or__(self, other: Mapping) -> Checks:
+        return Checks({**self._items, **other})
+
+    def __repr__(self) -> str:
+        return f"Checks({self._items!r})"
+
+
+def _read_only(value):
+    """An array as a read-only view (the checks are not changed in place); else as is."""
+    if isinstance(value, np.ndarray) and value.flags.writeable:
+        value = value.view()
+        value.flags.writeable = False
+    return value
 
 
 def weights(scales: np.ndarray, scale: float, use=None, times_s: bool = True) -> np.ndarray:
@@ -114,7 +149,7 @@ class ReducedBody:
     tensions: np.ndarray  # (g,) [N] the reduction tensions
     groups: tuple[str, ...]
     fixed_interface_hz: np.ndarray
-    checks: dict = field(default_factory=dict)
+    checks: Checks = field(default_factory=Checks)  # any mapping; kept as Checks
     xyz: np.ndarray | None = None  # (n, 3) equilibrium node positions [m]
     node_mass: np.ndarray | None = None  # (n,) lumped translational mass per node [kg]
     # the line regulated at other tensions (see craig_bampton's ``regulated``): tension
@@ -124,6 +159,13 @@ class ReducedBody:
     K_samples: np.ndarray | None = None
     M_samples: np.ndarray | None = None
     droppers: Droppers | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "checks", Checks(self.checks))
+
+    def with_checks(self, new: Mapping) -> ReducedBody:
+        """The same body with ``new`` checks added (and those of the same name replaced)."""
+        return dataclasses.replace(self, checks=self.checks | new)
 
     @property
     def size(self) -> int:
@@ -252,7 +294,14 @@ class Chain:
     bodies: tuple[ReducedBody, ...]
     extents: np.ndarray  # (k, 2) x range of each body [m]
     sections: tuple[str, ...]  # the tension section of each body
-    checks: dict = field(default_factory=dict)
+    checks: Checks = field(default_factory=Checks)  # any mapping; kept as Checks
+
+    def __post_init__(self):
+        object.__setattr__(self, "checks", Checks(self.checks))
+
+    def with_checks(self, new: Mapping) -> Chain:
+        """The same chain with ``new`` checks added (and those of the same name replaced)."""
+        return dataclasses.replace(self, checks=self.checks | new)
 
     def interface_keys(self, k: int) -> np.ndarray:
         """``(n_b, 2)`` (node id, component 0-5) of body ``k``'s interface coordinates."""

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,7 @@ def body_file(k: int) -> str:
 
 def _plain(value):
     """JSON-ready: numpy scalars and arrays to lists, non-finite numbers to None."""
-    if isinstance(value, dict):
+    if isinstance(value, Mapping):  # a dict, or a chain's Checks
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_plain(v) for v in value]

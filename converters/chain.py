@@ -17,7 +17,7 @@ import numpy as np
 
 from catenary_io.errors import InputError
 from catenary_io.model import Model
-from converters.reduce import DEFAULT_ROLES, damping_checks, write_consumers
+from converters.consumers import DEFAULT_ROLES, line_track, write_consumers
 from converters.simulate import TRACK_FILE
 from solvers.body_engine import CONTACT_POINT_ROLES, interaction_attachment
 from solvers.formfinding import equilibrium
@@ -26,13 +26,6 @@ from solvers.formfinding import equilibrium
 CHAIN_ATTACHMENT_ROLES = CONTACT_POINT_ROLES
 __all__ = ["CHAIN_ATTACHMENT_ROLES", "interaction_attachment", "reduce_line_chain",
            "chain_summary", "write_line_track"]
-
-
-def _contact_points(model: Model, nodes: np.ndarray) -> np.ndarray:
-    """Those of ``nodes`` (ids) on a contact wire (where the static check loads it)."""
-    pts = model.points
-    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-    return np.intersect1d(nodes, pts.node[cw])
 
 
 def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
@@ -47,7 +40,8 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
     the full model's modes: ``full_modes`` when already solved). Returns the chain."""
     from catenary_io.chain_file import body_file, write_chain
     from solvers.assembly import prepare
-    from solvers.chain import chain_checks, chain_modes, reduce_chain
+    from solvers.body_checks import contact_wire_points
+    from solvers.chain import checked_chain, reduce_chain
     from solvers.modes import EigenRequest, solve_modes
 
     model, static = equilibrium(model, static)
@@ -63,25 +57,17 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
                          interface_nodes=interface, attachment_nodes=attach, assembly=asm,
                          cuts_at=cuts_at, progress=progress,
                          exact_contact_wire=exact_contact_wire)
-    chain.checks.update(fmax_hz=fmax, mode_factor=mode_factor)
+    full = None
     if check:
         full = (full_modes if full_modes is not None
                 else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm))
-        chain.checks.update({f"chain_{k}": v for k, v in chain_checks(
-            chain, model, asm, static, full, fmax, load_nodes=_contact_points(
-                model, attach)).items()})
-        first = full.frequencies[full.frequencies > 0]
-    else:
-        first, _ = chain_modes(chain, fmax)
-    band = damping_band or (float(first[0]), fmax)
-    chain.checks.update(damping_checks(damping, band))
+    chain = checked_chain(chain, model, asm, static, fmax, full=full, mode_factor=mode_factor,
+                          load_nodes=contact_wire_points(model, attach), damping=damping,
+                          band=damping_band)
+    band = chain.checks["damping_band_hz"]
     files = {}
     folder = Path(folder)
     for k, body in enumerate(chain.bodies):
-        body.checks.update(chain_body=k + 1, chain_bodies=len(chain.bodies),
-                           extent_m=chain.extents[k], mass=float(np.sum(body.node_mass)),
-                           **{key: v for key, v in chain.checks.items()
-                              if key.startswith(("chain_", "damping_", "fmax_hz"))})
         stem = Path(body_file(k)).stem
         names = {}
         if sid or mbdyn:
@@ -100,13 +86,10 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
 
 
 def write_line_track(path: Path, model: Model, static) -> Path:
-    """The line's track (what a pantograph run on its body or chain needs: contact wires,
-    droppers, steady arms, damping) into ``path``."""
+    """The line's track (:func:`converters.consumers.line_track`) into ``path``."""
     from catenary_io.track import save_track
-    from solvers.body_engine import track_of
-    from solvers.dynamics import linearise
 
-    return save_track(path, track_of(linearise(model, static)))
+    return save_track(path, line_track(model, static))
 
 
 def chain_summary(chain) -> str:

@@ -1,4 +1,6 @@
-"""The ``reduce`` pipeline: form-found line -> Craig-Bampton body file with its checks."""
+"""The ``reduce`` pipeline: form-found line -> Craig-Bampton body file with its checks
+(computed by :mod:`solvers.body_checks`), or Nastran's KGG/MGG -> body; a chain of bodies
+under a size cap is :mod:`converters.chain`'s."""
 
 from __future__ import annotations
 
@@ -11,7 +13,23 @@ from catenary_io.errors import InputError
 from catenary_io.flexbody import write_body
 from catenary_io.model import Model
 
-DEFAULT_ROLES = ("support", "steady_arm")
+# the consumers' files and the checks have their own homes; imported here as well, their
+# old one
+from converters.consumers import (  # noqa: F401
+    DEFAULT_ROLES,
+    export_nodes,
+    line_track,
+    tension_anchors,
+    write_consumers,
+)
+from solvers.body_checks import (  # noqa: F401
+    MAC_MODES,
+    body_checks,
+    damping_checks,
+    index_error,
+    line_checks,
+    regulated_checks,
+)
 
 
 @dataclass(frozen=True)
@@ -140,25 +158,13 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
                          exact_contact_wire=exact_contact_wire)
     full = (full_modes if full_modes is not None
             else solve_modes(model, static, EigenRequest(0.0, fmax)))
-    body.checks.update(body_checks(body, model, asm, static, full, fmax))
-    if len(tension_range):
-        body.checks["tension_scales"] = np.asarray(tension_range, float)
-    if samples:
-        body.checks.update(regulated_checks(body, samples, tension_range, fmax))
-    band = damping_band or (float(full.frequencies[full.frequencies > 0][0]), fmax)
-    body.checks.update(damping_checks(damping, band))
-    D = body.rayleigh_damping(damping, *band)
+    body = body.with_checks(line_checks(body, model, asm, static, full, fmax,
+                                        tension_range=tension_range, samples=samples,
+                                        damping=damping, band=damping_band))
+    D = body.rayleigh_damping(damping, *body.checks["damping_band_hz"])
     write_body(output, body, model.name, track=line_track(model, static))
     write_consumers(model, body, D, mbdyn=mbdyn, sid=sid, nodes=mbdyn_nodes, title=model.name)
     return body
-
-
-def line_track(model: Model, static):
-    """The track of the line at ``static`` (what a pantograph run on its body needs)."""
-    from solvers.body_engine import track_of
-    from solvers.dynamics import linearise
-
-    return track_of(linearise(model, static))
 
 
 def _attachment(model: Model, roles) -> np.ndarray | None:
@@ -176,45 +182,6 @@ def _attachment(model: Model, roles) -> np.ndarray | None:
     return interface_dofs(model, at, (2,))
 
 
-def write_consumers(model: Model, body, damping: np.ndarray, *, mbdyn: Path | None = None,
-                    sid: Path | None = None, nodes: str = "points", title: str = "") -> None:
-    """A body's files for the multibody codes: MBDyn's ``.fem`` and SID_FEM, at the
-    exported ``nodes`` (:func:`export_nodes`), with the damping matrix ``damping``."""
-    pos = export_nodes(model, body, nodes)
-    if mbdyn is not None:
-        from catenary_io.mbdyn import write_mbdyn_fem
-
-        # every node's mass (group 11, for a moving modal node) only when all are exported:
-        # otherwise the rigid-body inertia (group 12), right for a clamped line; in the
-        # body's free-interface modes, where M, K and D are diagonal (MBDyn notes that
-        # the Craig-Bampton ones are not, and its modal damping options assume diagonal)
-        write_mbdyn_fem(mbdyn, body, body.node_ids[pos], body.xyz[pos], damping=damping,
-                        title=title, all_masses=nodes == "all", coordinates="normal")
-    if sid is not None:
-        from catenary_io.sid import write_sid
-
-        anchors = tension_anchors(model, body)
-        pos = np.union1d(pos, [p for items in anchors.values() for p, _ in items]).astype(int)
-        write_sid(sid, body, pos, anchors, damping, title=title)
-
-
-def damping_checks(ratio: float, band: tuple[float, float]) -> dict:
-    """What Rayleigh damping of ``ratio`` at the two frequencies of ``band`` [Hz] gives
-    across the band: its coefficients, and its lowest ratio and where (between them)."""
-    from catenary_io.errors import InputError
-    from solvers.reduction import rayleigh_coefficients, rayleigh_ratio
-
-    f1, f2 = (float(f) for f in band)
-    if not (0 < f1 < f2) or not np.isfinite(f2) or not (0 <= ratio < 1):
-        raise InputError(f"damping {ratio} in the band {f1}-{f2} Hz: expected a ratio in "
-                         "[0, 1) and two frequencies 0 < f1 < f2")
-    a, b = rayleigh_coefficients(ratio, f1, f2)
-    f_min = float(np.sqrt(a / b) / (2 * np.pi)) if b > 0 else f2
-    return {"damping_ratio": ratio, "damping_band_hz": np.array([f1, f2]),
-            "damping_alpha": a, "damping_beta": b, "damping_min_ratio":
-            float(rayleigh_ratio(a, b, f_min)) if b > 0 else ratio, "damping_min_hz": f_min}
-
-
 def damping_text(checks: dict) -> str:
     """The damping a body's exported matrices carry, in words."""
     if "damping_ratio" not in checks:
@@ -223,152 +190,6 @@ def damping_text(checks: dict) -> str:
     return (f"damping: Rayleigh {100 * checks['damping_ratio']:.3g} % of critical at {f1:.3g} "
             f"and {f2:.3g} Hz, down to {100 * checks['damping_min_ratio']:.3g} % at "
             f"{checks['damping_min_hz']:.3g} Hz between (name the band with --damping-band)")
-
-
-MAC_MODES = 500  # modes paired by MAC in the checks (the Hungarian pairing is cubic)
-
-
-def index_error(reduced: np.ndarray, full: np.ndarray) -> float:
-    """Largest relative error of the body's frequencies ``reduced`` against the full
-    model's ``full``, mode by mode in order; a body with fewer modes misses some: inf."""
-    if not len(full):
-        return 0.0
-    if len(reduced) != len(full):
-        return float(np.inf)
-    return float(np.max(np.abs(reduced / full - 1)))
-
-
-def body_checks(body, model: Model, asm, static, full, fmax: float) -> dict:
-    """The checks stored with a body (FEMBS-style), against the full model ``full``
-    (its modes, at least to ``fmax``):
-
-    * ``max_frequency_error``: free-interface frequencies below ``fmax``, by index;
-    * ``fixed_interface_frequency_error``: the body with its interface held against the
-      full model's fixed-interface modes below ``fmax`` (the CB modes themselves);
-    * ``mac_min`` / ``mac_below_0_9``: the body's modes below ``fmax`` expanded to the
-      full DOF, paired with the full modes by best MAC (first ``MAC_MODES``). Inside a
-      cluster of near-equal modes (a periodic line has many) any rotation of the cluster
-      is as right, so a low pair MAC there is no error; hence also
-    * ``subspace_min``: the least fraction (mass-weighted) of a full mode that lies in the
-      span of the body's modes below ``fmax`` (1 when every full mode is represented);
-    * ``mass``, ``mass_error`` (against the model's total mass), ``centre_of_mass`` [m]
-      and ``inertia`` (about it) [kg m^2] from the body's node masses and positions;
-    * ``static_deflection_error``: vertical unit loads at the contact wire's survey
-      points, the body's deflection there against the full tangent solution."""
-    import scipy.linalg as la
-
-    from solvers.mac import mac_matrix, pair_modes
-    from solvers.modes import tangent_system
-    from solvers.reduction import static_deflection_check
-
-    f_full = full.frequencies[full.frequencies < fmax]
-    n_b = len(body.interface_dofs)
-    # the body's lowest modes, once: the frequency check and the MAC take them
-    lam, q = la.eigh(body.K, body.M, subset_by_index=(0, min(body.size,
-                                                              len(f_full) + n_b) - 1))
-    q = q[:, lam > 0][:, :len(f_full)]
-    red = np.sqrt(lam[lam > 0][:len(f_full)]) / (2 * np.pi)
-    fixed = body.frequencies(fixed=np.arange(n_b))
-    cb = body.fixed_interface_hz[body.fixed_interface_hz < fmax]
-    out = {"full_modes_below_fmax": int(len(f_full)), "fmax_hz": fmax,
-           "max_frequency_error": index_error(red, f_full),
-           "fixed_interface_frequency_error": float(np.max(np.abs(fixed[:len(cb)] / cb - 1)))
-           if len(cb) else 0.0}
-    k = min(len(f_full), MAC_MODES, q.shape[1])
-    if k:
-        mine = body.basis @ q[:, :k]
-        theirs = full.shapes[:k].reshape(k, -1)[:, body.free_dofs].T
-        pairs = pair_modes(mac_matrix(theirs, mine))
-        macs = np.array([m for _, _, m in pairs])
-        Mf = asm.M[body.free_dofs][:, body.free_dofs]
-        M_theirs = Mf @ theirs
-        captured = ((mine.T @ M_theirs) ** 2).sum(axis=0) / np.einsum("ik,ik->k", theirs,
-                                                                         M_theirs)
-        out.update(mac_min=float(macs.min()), mac_below_0_9=int(np.sum(macs < 0.9)),
-                   mac_modes=int(k), subspace_min=float(captured.min()))
-    m = np.asarray(body.node_mass, float)
-    x = np.asarray(body.xyz, float)
-    total = float(m.sum())
-    c = (m[:, None] * x).sum(axis=0) / total
-    r = x - c
-    inertia = np.einsum("n,nij->ij", m, np.einsum("ni,ni->n", r, r)[:, None, None]
-                        * np.eye(3)[None] - r[:, :, None] * r[:, None, :])
-    out.update(mass=total, mass_error=abs(total / model.total_mass() - 1),
-               centre_of_mass=c, inertia=inertia)
-    pts = model.points
-    cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
-    load = np.unique(pts.node[cw])
-    if len(load):
-        K, _ = tangent_system(asm, static)
-        where = np.full(asm.n, -1)
-        where[asm.dof.free] = np.arange(len(asm.dof.free))
-        rows = where[6 * model.nodes.index(load) + 2]
-        rows = rows[rows >= 0]
-        if len(rows):
-            out.update(static_deflection_error=static_deflection_check(body, K, rows),
-                       static_load_points=int(len(rows)))
-    return out
-
-
-def regulated_checks(body, samples, scales, fmax: float) -> dict:
-    """Checks of a body regulated over a tension range: at each of ``scales`` (the range
-    asked, a sample each) the body's free-interface frequencies below ``fmax`` against the
-    full regulated line's (``samples``: ``[(scale, K, M, droppers)]``), by index; and the
-    leave-one-out interpolation estimate (:meth:`ReducedBody.interpolation_check`)."""
-    from solvers.modes import eigen_by_parts
-
-    errors = []
-    at = {round(s, 12): (K, M) for s, K, M, _ in samples}
-    for s in scales:
-        if float(s) == 1.0 or round(float(s), 12) not in at:
-            continue
-        K, M = at[round(float(s), 12)]
-        lam = np.sort(np.concatenate([v for _, v, _ in eigen_by_parts(
-            K, M, -1.0, (2 * np.pi * fmax) ** 2)]))
-        full = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
-        red = body.frequencies(body.tensions * s)
-        errors.append(index_error(red[red > 0][: len(full)], full))
-    return {"regulated_scales": np.asarray(body.sample_scales, float),
-            "regulated_check_scales": np.asarray([s for s in scales if float(s) != 1.0],
-                                                 float),
-            "regulated_frequency_errors": np.asarray(errors, float),
-            "tension_interpolation_error": body.interpolation_check(fmax)}
-
-
-def tension_anchors(model: Model, body) -> dict:
-    """``{group index: [(node position in the body, unit pull direction)]}``: where each
-    tension group of the body is pulled (the model's tension forces on the body's nodes;
-    a body of a chain holds some of them, or none)."""
-    from catenary_io.model import id_positions
-
-    role_of = {}
-    for i, w in enumerate(model.wires):
-        for n in model.wire_nodes(i):
-            role_of.setdefault(int(n), w.role)
-    out: dict = {}
-    pos = id_positions(body.node_ids, model.forces.node)
-    for node, vec, p in zip(model.forces.node, model.forces.vector, pos, strict=True):
-        role = role_of.get(int(node))
-        norm = float(np.linalg.norm(vec))
-        if role in body.groups and norm > 0 and p >= 0:
-            out.setdefault(body.groups.index(role), []).append((int(p), vec / norm))
-    return out
-
-
-def export_nodes(model: Model, body, which: str) -> np.ndarray:
-    """Node positions to export: ``interface``, ``points`` (interface plus every survey
-    point: supports, droppers, steady arms, clamps) or ``all``."""
-    from catenary_io.model import id_positions
-
-    inter = np.unique(body.interface_dofs // 6)
-    if which == "interface":
-        return inter
-    if which == "points":  # (positions in the body: a chain's body holds part of the line)
-        pts = id_positions(body.node_ids, model.points.node)
-        return np.union1d(inter, pts[pts >= 0])
-    if which == "all":
-        return np.arange(len(body.node_ids))
-    raise InputError(f"export nodes must be interface, points or all, not {which!r}")
 
 
 def summary(body) -> str:
@@ -481,7 +302,7 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     source = f"Nastran {matrices.name} + {Path(deck).name}"
     if preload is not None:
         source += f" + preload {Path(preload).name}"
-    body.checks.update(source=source, fmax_hz=fmax)
+    body = body.with_checks({"source": source, "fmax_hz": fmax})
     if exact_contact_wire and preload is None:
         raise InputError("--exact-contact-wire with Nastran matrices needs --preload (the "
                          "element forces the exact bending depends on)")

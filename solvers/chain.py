@@ -40,6 +40,7 @@ stiffness per unit tension of each tension group, as a single body is.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 
@@ -294,12 +295,12 @@ def reduce_chain(model: Model, static: StaticResult, f_max: float, max_coordinat
     chain = Chain(tuple(bodies), np.array([[b.xyz[:, 0].min(), b.xyz[:, 0].max()]
                                            for b in bodies]),
                   tuple(p.section for p in pieces))
-    chain.checks.update(bodies=len(bodies), max_coordinates=int(max_coordinates),
-                        largest_body=int(max(b.size for b in bodies)), size=chain.size,
-                        fixed_interface_cutoff_hz=f_max,
-                        cut_nodes=int(sum(len(j["nodes"]) for j in chain.joints())),
-                        seconds=time.perf_counter() - t0)
-    return chain
+    return chain.with_checks(dict(
+        bodies=len(bodies), max_coordinates=int(max_coordinates),
+        largest_body=int(max(b.size for b in bodies)), size=chain.size,
+        fixed_interface_cutoff_hz=f_max,
+        cut_nodes=int(sum(len(j["nodes"]) for j in chain.joints())),
+        seconds=time.perf_counter() - t0))
 
 
 def _reduce_piece(model, asm, u, piece: Piece, owner, index, lam, local, attach, mass,
@@ -372,8 +373,7 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
     full modes ``full`` (a ModesResult) by MAC (Hungarian pairing of every mode), how much
     of each full mode lies in the chain's modes (mass-weighted), the static deflection
     under vertical unit loads at ``load_nodes`` (ids), and the mass."""
-    from scipy.optimize import linear_sum_assignment
-
+    from solvers.mac import pair_modes
     from solvers.modes import tangent_system
 
     t0 = time.perf_counter()
@@ -394,8 +394,10 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
     for take, r, b, idx in _owners(chain, model, free, maps):
         C += Mphi[take].T @ (b.basis[r[take]] @ q[idx])
     del Mphi
-    mac = C ** 2 / norm_full[:, None]
-    i, j = linear_sum_assignment(-mac)
+    mac = C ** 2 / norm_full[:, None]  # mass-weighted (both sets mass-normalised)
+    pairs = pair_modes(mac)
+    i = np.array([a for a, _, _ in pairs], int)
+    j = np.array([b for _, b, _ in pairs], int)
     err = np.abs(f_chain[j] / f_full[i] - 1)
     captured = (C ** 2).sum(axis=1) / norm_full
     out = {"full_modes_below_fmax": int(len(f_full)), "chain_modes_below_fmax":
@@ -415,6 +417,36 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
                    static_load_points=int(len(load_nodes)))
     out["check_seconds"] = time.perf_counter() - t0
     return out
+
+
+def checked_chain(chain: Chain, model: Model, asm: Assembly, static: StaticResult,
+                  f_max: float, *, full=None, mode_factor: float, load_nodes=(),
+                  damping: float = 0.02, band=None) -> Chain:
+    """The chain with its checks: ``fmax_hz`` [Hz] and the ``mode_factor`` it was reduced
+    with, :func:`chain_checks` against the full modes ``full`` below ``f_max`` (each
+    ``chain_``-prefixed; none without ``full``) and the Rayleigh damping ``damping`` in
+    ``band`` (:func:`solvers.body_checks.damping_checks`; default from the line's first
+    mode, the full model's or else the chain's, to ``f_max``). Each body gets its place
+    (``chain_body`` of ``chain_bodies``, ``extent_m``), its ``mass`` [kg] and the chain's
+    checks against the full model and of the damping."""
+    from solvers.body_checks import damping_band, damping_checks
+
+    checks = {"fmax_hz": f_max, "mode_factor": mode_factor}
+    if full is not None:
+        checks.update({f"chain_{k}": v for k, v in chain_checks(
+            chain, model, asm, static, full, f_max, load_nodes=load_nodes).items()})
+        first = full.frequencies
+    else:
+        first, _ = chain_modes(chain, f_max)
+    checks.update(damping_checks(damping, damping_band(first, f_max, band)))
+    chain = chain.with_checks(checks)
+    shared = {k: v for k, v in chain.checks.items()
+              if k.startswith(("chain_", "damping_", "fmax_hz"))}
+    bodies = tuple(b.with_checks(dict(chain_body=k + 1, chain_bodies=len(chain.bodies),
+                                      extent_m=chain.extents[k],
+                                      mass=float(np.sum(b.node_mass)), **shared))
+                   for k, b in enumerate(chain.bodies))
+    return dataclasses.replace(chain, bodies=bodies)
 
 
 def static_check(chain: Chain, model: Model, Kf: sp.spmatrix, free: np.ndarray,

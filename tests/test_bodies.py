@@ -115,7 +115,7 @@ def test_exudyn_body_matches_the_full_model(reduced):
 
 def test_sid_fem_structure_invariants_and_read_back(reduced, tmp_path):
     from catenary_io.sid import BODY_BLOCKS, inertia_tensor, read_sid, write_sid
-    from converters.reduce import export_nodes, tension_anchors
+    from converters.consumers import export_nodes, tension_anchors
 
     model, _, body, _ = reduced
     pos = export_nodes(model, body, "interface")

@@ -113,6 +113,12 @@ def test_chain_folder_reads_in_plain_json_and_hdf5(tmp_path):
                            sid=True, mbdyn=True)
     data = json.loads((folder / "chain.json").read_text())
     assert data["format"] == "catenary-chain" and data["units"]["length"] == "m"
+    # the chain's checks and its bodies' are read-only; every body has the chain's
+    with pytest.raises(TypeError):
+        ch.checks["cut_nodes"] = 0
+    assert data["checks"]["cut_nodes"] == ch.checks["cut_nodes"]
+    assert all(b.checks["chain_max_frequency_error"] == ch.checks["chain_max_frequency_error"]
+               and b.checks["chain_body"] == k + 1 for k, b in enumerate(ch.bodies))
     assert len(data["bodies"]) == len(ch.bodies)
     for entry, body in zip(data["bodies"], ch.bodies, strict=True):
         with h5py.File(folder / entry["file"], "r") as f:

@@ -297,3 +297,49 @@ def test_reduction_from_nastran_elastic_kgg_and_its_sol106_preload(tmp_path):
                            str(tmp_path / "half.op2")], text=True, capture_output=True)
     assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
     assert "half.op2" in proc.stderr and "did not reach the full load" in proc.stderr
+
+
+def test_checks_are_read_only_and_new_checks_make_a_new_body(tmp_path, en50318_body):
+    import dataclasses
+
+    import h5py
+
+    model, _, body = en50318_body
+    with pytest.raises(TypeError):
+        body.checks["modes"] = 0
+    with pytest.raises(AttributeError):
+        body.checks.update(modes=0)
+    new = body.with_checks({"centre_of_mass": np.array([1.0, 2.0, 3.0]), "modes": -1})
+    assert body.checks["modes"] > 0 and "centre_of_mass" not in body.checks
+    assert new.checks["modes"] == -1 and list(new.checks)[: len(body.checks)] == list(
+        body.checks)
+    with pytest.raises(ValueError):
+        new.checks["centre_of_mass"][0] = 0.0  # its arrays are read-only views
+    assert dataclasses.replace(new, checks={"a": 1}).checks == {"a": 1}
+    # the body file holds the checks as attributes of /checks, as h5py reads them
+    path = write_body(tmp_path / "body.h5", new, model.name)
+    with h5py.File(path, "r") as f:
+        attrs = dict(f["checks"].attrs)
+    assert set(attrs) == set(new.checks) and attrs["modes"] == -1
+    np.testing.assert_array_equal(attrs["centre_of_mass"], [1.0, 2.0, 3.0])
+    back = read_body(path).checks
+    assert set(back) == set(new.checks)
+    with pytest.raises(TypeError):
+        back["modes"] = 0
+
+
+def test_mass_checks_and_index_error_against_closed_forms():
+    from types import SimpleNamespace
+
+    from solvers.body_checks import index_error, mass_checks
+
+    # unit masses at x = 0 and 2 m: centre at 1 m, inertia about it diag(0, 2, 2) kg m^2
+    body = SimpleNamespace(node_mass=np.array([1.0, 1.0]),
+                           xyz=np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
+    c = mass_checks(body, SimpleNamespace(total_mass=lambda: 2.5))
+    assert c["mass"] == 2.0 and c["mass_error"] == pytest.approx(0.2)
+    np.testing.assert_allclose(c["centre_of_mass"], [1.0, 0.0, 0.0])
+    np.testing.assert_allclose(c["inertia"], np.diag([0.0, 2.0, 2.0]), atol=1e-15)
+    assert index_error(np.array([1.0, 2.2]), np.array([1.0, 2.0])) == pytest.approx(0.1)
+    assert index_error(np.array([1.0]), np.array([1.0, 2.0])) == np.inf  # a mode missing
+    assert index_error(np.zeros(0), np.zeros(0)) == 0.0
