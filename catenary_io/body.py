@@ -44,7 +44,13 @@ class Checks(Mapping):
     ``checks | new`` (``new`` wins), or a body's ``with_checks(new)``."""
 
     def __init__(self, items: Mapping | None = None):
-        self._items = {k: _read_only(v) for k, v in dict(items or {}).items()}
+        self.__setstate__(dict(items or {}))
+
+    def __getstate__(self) -> dict:
+        return self._items
+
+    def __setstate__(self, items: dict) -> None:  # also what unpickling a copy runs
+        self._items = {k: _read_only(v) for k, v in items.items()}
 
     def __getitem__(self, name: str):
         return self._items[name]

@@ -316,6 +316,12 @@ def test_checks_are_read_only_and_new_checks_make_a_new_body(tmp_path, en50318_b
     with pytest.raises(ValueError):
         new.checks["centre_of_mass"][0] = 0.0  # its arrays are read-only views
     assert dataclasses.replace(new, checks={"a": 1}).checks == {"a": 1}
+    import pickle  # a copy (what a worker process gets) is read-only too
+
+    copied = pickle.loads(pickle.dumps(new.checks))
+    assert list(copied) == list(new.checks)
+    with pytest.raises(ValueError):
+        copied["centre_of_mass"][0] = 0.0
     # the body file holds the checks as attributes of /checks, as h5py reads them
     path = write_body(tmp_path / "body.h5", new, model.name)
     with h5py.File(path, "r") as f:
