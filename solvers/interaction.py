@@ -13,7 +13,10 @@ constant, so it is factored once; each step solves a predictor and then the smal
 nonlinear complementarity of the contacts and slack droppers exactly, by an active-set
 iteration on their influence coefficients (no iteration on the full system). The loop is
 compiled (:mod:`solvers.time_loop`, one per engine) and runs block by block of steps,
-with the contact geometry and influence tables of each block prepared at once.
+with the contact geometry and influence tables of each block prepared at once. The loop
+reaches the line and its engine only through the contract of :mod:`solvers.engine`
+(:class:`~solvers.engine.InteractionLine`, :class:`~solvers.engine.InteractionEngine`):
+it never asks which engine it runs.
 
 Start: the line in static equilibrium under the pantographs' static contact force (a
 static contact solve, so no start-up impact); pantograph coordinates are deviations from
