@@ -56,8 +56,8 @@ def run(case: str, tool: str, fmax: float) -> dict:
         body = craig_bampton(model, static, interface_dofs(model, sup, (2,)), 2.5 * fmax)
         out = {"modes": body.checks["modes"], "size": body.size}
     elif tool == "regulated":
-        from converters.reduce import regulated_checks
         from solvers.assembly import prepare
+        from solvers.body_checks import regulated_checks
         from solvers.regulated import regulated_samples, regulated_scales
 
         # the range each line can hang in: below it the messenger would sag onto the

@@ -103,7 +103,7 @@ def node_index(body, node_id: int) -> int:
 def _rayleigh(body, damping, damping_band) -> tuple[float, float]:
     """Rayleigh coefficients ``(a, b)``: the given ratio and band, else the body's own
     (stored by ``catenary reduce``), else 2 % at its first frequency and its top one."""
-    from converters.reduce import damping_checks
+    from solvers.body_checks import damping_checks
 
     checks = body.checks
     ratio = damping if damping is not None else float(checks.get("damping_ratio", 0.02))

@@ -10,7 +10,8 @@ import scipy.linalg as la
 from catenary_io.design import generate
 from catenary_io.mesh import build_model
 from catenary_io.presets import en50318
-from converters.reduce import damping_checks, damping_text, reduce_line
+from converters.reduce import damping_text, reduce_line
+from solvers.body_checks import damping_checks
 
 
 @pytest.mark.parametrize("band", [None, (2.0, 10.0)])

@@ -35,7 +35,7 @@ def _lint_imports() -> str:
 def test_the_contracts_cover_every_floor_and_excuse_no_import():
     by_type = {c["type"]: c for c in _contracts()}
     assert by_type["layers"]["layers"] == FLOORS
-    assert {"catenary_io", "solvers"} <= set(by_type["acyclic_siblings"]["ancestors"])
+    assert set(FLOORS) <= set(by_type["acyclic_siblings"]["ancestors"])
     for contract in _contracts():
         assert not contract.get("ignore_imports"), contract["name"]
 

@@ -25,7 +25,7 @@ from catenary_io.design import generate
 from catenary_io.mbdyn import nodal_shapes
 from catenary_io.mesh import build_model
 from catenary_io.presets import en50318
-from converters.reduce import export_nodes, tension_anchors
+from converters.consumers import export_nodes, tension_anchors
 from solvers.formfinding import form_find
 from solvers.reduction import craig_bampton, interface_dofs
 
