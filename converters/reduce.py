@@ -12,24 +12,8 @@ import numpy as np
 from catenary_io.errors import InputError
 from catenary_io.flexbody import write_body
 from catenary_io.model import Model
-
-# the consumers' files and the checks have their own homes; imported here as well, their
-# old one
-from converters.consumers import (  # noqa: F401
-    DEFAULT_ROLES,
-    export_nodes,
-    line_track,
-    tension_anchors,
-    write_consumers,
-)
-from solvers.body_checks import (  # noqa: F401
-    MAC_MODES,
-    body_checks,
-    damping_checks,
-    index_error,
-    line_checks,
-    regulated_checks,
-)
+from converters.consumers import DEFAULT_ROLES, line_track, write_consumers
+from solvers.body_checks import line_checks
 
 
 @dataclass(frozen=True)
@@ -237,51 +221,36 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
 
     The KGG that ``catenary deck --matrices`` makes Nastran write is assembled before any
     load (elastic stiffness at the GRID geometry). ``preload``: an OP2 of the line's static
-    solution (SOL 106 with FORCE=ALL; it may be the matrices' own file) whose final
-    displacements and element axial forces give the differential stiffness
-    ``sum_e N_e / l_e (I - e e^T)`` (rods, bars, beams; the string part, as the reference
-    solver's), added to KGG and kept per unit tension of each tension group, so the body
-    rescales tensions like one reduced from the reference solver. Without ``preload`` the
+    solution (SOL 106 with FORCE=ALL; it may be the matrices' own file). Its final
+    displacements turn KGG's axial stiffness to the equilibrium chords
+    (:func:`solvers.assembly.elastic_geometry_update`: KGG at the GRID geometry plus the
+    differential stiffness at the equilibrium is the tangent of no state; a pantograph's
+    minimum contact force on EN 50318 was 5.3 % off for it), and its element axial forces
+    give the differential stiffness ``sum_e N_e / l_e (I - e e^T)`` (rods, bars, beams; the
+    string part, as the reference solver's), added to KGG and kept per unit tension of each
+    tension group, so the body rescales tensions like one reduced from the reference
+    solver. KGG + both is Nastran's own LGDISP tangent at the SOL 106 equilibrium, and the
+    reference solver's. Without ``preload`` the
     file's KGG is taken as the whole tangent (e.g. KGG + KDGG from a DMAP of the user's)
     and the body has no tension groups. ``tension_range``: as in :func:`reduce_line` (needs
     ``preload``)."""
     from catenary_io.bdf_read import read_deck
-    from catenary_io.errors import Problem
-    from solvers.assembly import geometric_stiffness, prepare
+    from solvers.assembly import elastic_geometry_update, geometric_stiffness, prepare
     from solvers.reduction import interface_dofs, reduce_matrices, tension_groups
 
+    if exact_contact_wire and preload is None:
+        raise InputError("--exact-contact-wire with Nastran matrices needs --preload (the "
+                         "element forces the exact bending depends on)")
     model = read_deck(deck).model
-    matrices = Path(matrices)
-    if matrices.suffix.lower() == ".op4":
-        from catenary_io.op4 import read_op4
-
-        mats = read_op4(matrices)
-    else:
-        from catenary_io.op2 import read_op2
-
-        mats = read_op2(matrices).matrices
-    missing = [n for n in ("KGG", "MGG") if n not in mats]
-    if missing:
-        raise InputError(Problem(f"no {' or '.join(missing)} matrix (found: "
-                                 f"{', '.join(sorted(mats)) or 'none'})", str(matrices)))
-    K, M = mats["KGG"].tocsr(), mats["MGG"].tocsr()
-    n = 6 * len(model.nodes)
-    if K.shape != (n, n) or M.shape != (n, n):
-        raise InputError(Problem(f"KGG {K.shape} / MGG {M.shape} do not match the deck's "
-                                 f"{len(model.nodes)} grids x 6 = {n} g-set DOF", str(matrices)))
-    # g-set row k: k // 6-th grid in id order, component k % 6 -> our 6 * position + comp
-    order = np.argsort(model.nodes.ids, kind="stable")
-    ours = (6 * order[:, None] + np.arange(6)[None, :]).reshape(-1)
-    perm = np.empty(n, int)
-    perm[ours] = np.arange(n)
-    K, M = K[perm][:, perm], M[perm][:, perm]
+    K, M = gset_matrices(Path(matrices), model)
     asm = prepare(model)
     free = asm.dof.free
     xyz = model.nodes.xyz.copy()
     groups, tensions, KG = [], [], []
     if preload is not None:
         u, N = nastran_preload(Path(preload), model)
-        K = (K + geometric_stiffness(asm, u, np.arange(len(N)), N)).tocsr()
+        K = (K + elastic_geometry_update(asm, u)
+             + geometric_stiffness(asm, u, np.arange(len(N)), N)).tocsr()
         if exact_contact_wire:  # Nastran's CBEAMs are cubic: the interaction's line is not
             from solvers.dynamics import contact_wire_bending
 
@@ -303,13 +272,40 @@ def reduce_nastran(matrices: Path, deck: Path, output: Path, *, interface_grids,
     if preload is not None:
         source += f" + preload {Path(preload).name}"
     body = body.with_checks({"source": source, "fmax_hz": fmax})
-    if exact_contact_wire and preload is None:
-        raise InputError("--exact-contact-wire with Nastran matrices needs --preload (the "
-                         "element forces the exact bending depends on)")
     track = (nastran_track(model, preload, interface_grids, exact=exact_contact_wire)
              if preload is not None else None)
     write_body(output, body, model.name, track=track)
     return body
+
+
+def gset_matrices(matrices: Path, model: Model):
+    """``(K, M)``: KGG and MGG of an OP2 or OP4 file, from Nastran's g-set order (grids by
+    id, six components each) into ours (``6 * node position + component``), checked
+    against the deck's grids."""
+    from catenary_io.errors import Problem
+
+    if matrices.suffix.lower() == ".op4":
+        from catenary_io.op4 import read_op4
+
+        mats = read_op4(matrices)
+    else:
+        from catenary_io.op2 import read_op2
+
+        mats = read_op2(matrices).matrices
+    missing = [n for n in ("KGG", "MGG") if n not in mats]
+    if missing:
+        raise InputError(Problem(f"no {' or '.join(missing)} matrix (found: "
+                                 f"{', '.join(sorted(mats)) or 'none'})", str(matrices)))
+    K, M = mats["KGG"].tocsr(), mats["MGG"].tocsr()
+    n = 6 * len(model.nodes)
+    if K.shape != (n, n) or M.shape != (n, n):
+        raise InputError(Problem(f"KGG {K.shape} / MGG {M.shape} do not match the deck's "
+                                 f"{len(model.nodes)} grids x 6 = {n} g-set DOF", str(matrices)))
+    order = np.argsort(model.nodes.ids, kind="stable")
+    ours = (6 * order[:, None] + np.arange(6)[None, :]).reshape(-1)
+    perm = np.empty(n, int)
+    perm[ours] = np.arange(n)
+    return K[perm][:, perm], M[perm][:, perm]
 
 
 def nastran_track(model: Model, preload: Path, interface_grids=(), exact: bool = False):

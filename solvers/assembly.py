@@ -349,6 +349,25 @@ def geometric_stiffness(asm: Assembly, u: np.ndarray, elements: np.ndarray,
     return _two_node_matrix(asm, kg, elements)
 
 
+def elastic_geometry_update(asm: Assembly, u: np.ndarray) -> sp.csr_matrix:
+    """What turns an elastic axial stiffness assembled at the reference geometry into the
+    one at the displaced state ``u``: ``sum_e k_e (e e^T at X + u - e e^T at X)`` on the
+    end translations, ``k_e`` the element's axial stiffness at its reference length
+    (``EA / L``; a dropper's given k). Nastran assembles KGG before any load, at the GRID
+    geometry; with LGDISP its tangent at a SOL 106 equilibrium has the element matrices in
+    the updated geometry. A messenger's EA / L is about 800 times its N / l, so a chord
+    turned by 2e-3 rad couples its axial stiffness into the transverse directions by more
+    than the string stiffness itself; the added matrix removes that."""
+    x = asm.X + u.reshape(-1, 6)[:, :3]
+    d0 = asm.X[asm.ends[:, 1]] - asm.X[asm.ends[:, 0]]
+    d1 = x[asm.ends[:, 1]] - x[asm.ends[:, 0]]
+    L = np.linalg.norm(d0, axis=1)
+    e0, e1 = d0 / L[:, None], d1 / np.linalg.norm(d1, axis=1)[:, None]
+    k = np.where(np.isnan(asm.dropper_stiffness), asm.axial_rigidity / L, asm.dropper_stiffness)
+    return _two_node_matrix(asm, k[:, None, None] * (e1[:, :, None] * e1[:, None, :]
+                                                      - e0[:, :, None] * e0[:, None, :]))
+
+
 def with_state(asm: Assembly, unstressed: np.ndarray, spring_offsets: np.ndarray) -> Assembly:
     """The same assembly with other unstressed lengths and spring offsets ``(k, 3)``: the
     only things form-finding changes, so nothing else is rebuilt."""

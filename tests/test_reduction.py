@@ -233,6 +233,45 @@ def test_reduction_from_nastran_gset_matrices(tmp_path):
     assert read_body(tmp_path / "body.h5").size == body.size
 
 
+def test_nastran_kgg_turned_to_the_equilibrium_is_the_reference_tangent(tmp_path):
+    """KGG at the GRID geometry plus the differential stiffness of the SOL 106 forces is
+    the tangent of no state: the chords it holds the messenger's axial stiffness along are
+    up to 2e-3 rad off the equilibrium ones, and EA / L is about 800 N / l. With the axial
+    stiffness turned to the equilibrium chords the sum is the reference solver's tangent
+    (independently: its own internal-force derivative at its own equilibrium); the static
+    compliance under vertical loads at every node then agrees to 1e-5 where it was 1e-3
+    off (measured 1.5e-6 against 1.1e-3)."""
+    import scipy.sparse.linalg as sla
+
+    from catenary_io.bdf_read import read_deck
+    from catenary_io.design import generate
+    from catenary_io.mesh import build_model
+    from catenary_io.presets import en50318
+    from converters.reduce import gset_matrices, nastran_preload
+    from solvers.assembly import elastic_geometry_update, geometric_stiffness
+    from tests.lines import nastran_files
+
+    ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
+    kgg, op2, bdf = nastran_files(ff.model, ff.static, tmp_path)
+    model = read_deck(bdf).model
+    K, _ = gset_matrices(kgg, model)
+    asm = prepare(model)
+    u, N = nastran_preload(op2, model)
+    K_diff = geometric_stiffness(asm, u, np.arange(len(N)), N)
+    K_ref, _ = tangent_system(prepare(ff.model), ff.static)
+    free = asm.dof.free
+    loads = np.zeros(asm.n)
+    loads[2::6] = np.random.default_rng(0).standard_normal(asm.n // 6)
+    reference = sla.spsolve(K_ref.tocsc(), loads[free])
+
+    def compliance_error(K_tangent):
+        ours = sla.spsolve(K_tangent[free][:, free].tocsc(), loads[free])
+        return np.linalg.norm(ours - reference) / np.linalg.norm(reference)
+
+    assert compliance_error(K + K_diff) > 3e-4
+    assert compliance_error(K + elastic_geometry_update(asm, u) + K_diff) < 1e-5
+
+
 def test_reduction_from_nastran_elastic_kgg_and_its_sol106_preload(tmp_path):
     """What a Nastran user has: KGG assembled before the load (the linear elastic stiffness
     at the GRID geometry, built here as the textbook truss/beam matrix), MGG, and the
