@@ -42,6 +42,7 @@ FORMAT = "catenary-chain"
 VERSION = 1
 COMPONENTS = ("ux", "uy", "uz", "rx", "ry", "rz")
 MBDYN_INPUT = "chain.mbd"  # the MBDyn main input joining the bodies
+TRACK_FILE = "track.h5"  # the line as a pantograph sees it (catenary_io.track)
 
 
 def body_file(k: int) -> str:

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from catenary_io.chain_file import TRACK_FILE
 from catenary_io.errors import InputError
 from catenary_io.model import Model
 from converters.consumers import DEFAULT_ROLES, line_track, write_consumers
-from converters.simulate import TRACK_FILE
 from solvers.body_engine import CONTACT_POINT_ROLES, interaction_attachment
 from solvers.formfinding import equilibrium
 

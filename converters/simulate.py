@@ -203,7 +203,7 @@ def load_body(path: Path):
     from solvers.body_engine import body_line
 
     if path.is_dir():
-        from catenary_io.chain_file import read_chain
+        from catenary_io.chain_file import TRACK_FILE, read_chain
 
         chain = read_chain(path)
         return body_line(chain, read_track(path / TRACK_FILE), name=str(path))
@@ -218,7 +218,6 @@ def load_body(path: Path):
     return body_line(body, read_track(path), name=str(path))
 
 
-TRACK_FILE = "track.h5"  # beside a chain's chain.json
 
 
 def is_body(catenary: str) -> bool:

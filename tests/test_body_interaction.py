@@ -123,15 +123,22 @@ def _within(stats, refs, rel):
                 st.speed_kmh, q, getattr(st, q), getattr(ref, q))
 
 
-def test_en50318_on_its_reduced_body():
+def test_en50318_on_its_reduced_body(tmp_path):
     """The reference case at 250 and 300 km/h (0.25 m elements) on its Craig-Bampton body:
     modes to 100 Hz (5 x the 20 Hz of the statistics), interface at supports and steady
     arms, attachment vectors at the contact wire's points and both ends of every dropper,
     the exact tensioned-beam bending of the contact wire (the full engine's). Every
     EN 50318 quantity within 2 % of the full engine and of the modal engine (modes to
     150 Hz + residual flexibility; with modes to 80 Hz its own minimum at 250 km/h is
-    2.2 % below the full engine's)."""
+    2.2 % below the full engine's). The same for the body of the same line reduced from
+    what a Nastran user has (KGG at the GRID geometry and MGG as OP4, the SOL 106 OP2, the
+    deck; ``reduce_nastran`` with the same interface, attachment and modes, its track from
+    the deck at the OP2's equilibrium) and read back from its file (measured: minimum
+    +0.50 / -0.38 %; before KGG was turned to the equilibrium chords +5.3 / -2.9 %)."""
     from converters.en50318 import SPEEDS, reference_model
+    from converters.reduce import reduce_nastran
+    from converters.simulate import load_body
+    from tests.lines import nastran_files
 
     ff = form_find(reference_model())
     model, static = ff.model, ff.static
@@ -145,6 +152,10 @@ def test_en50318_on_its_reduced_body():
     on_body = _stats(body_line(body, track_of(line)), SPEEDS)
     _within(on_body, full, 0.02)
     _within(on_body, modal, 0.02)
+    kgg, op2, deck = nastran_files(model, static, tmp_path)
+    reduce_nastran(kgg, deck, tmp_path / "nastran.h5", interface_grids=_supports(model),
+                   fmax=40.0, attachment_grids=attach, preload=op2, exact_contact_wire=True)
+    _within(_stats(load_body(tmp_path / "nastran.h5"), SPEEDS), full, 0.02)
 
 
 def test_reduce_then_simulate_on_the_command_line(tmp_path):
