@@ -278,7 +278,9 @@ def modes_below(K: sp.spmatrix, M: sp.spmatrix, hi: float) -> tuple[np.ndarray, 
         q[dofs, col:col + len(vals)] = vecs
         col += len(vals)
     order = np.argsort(lam, kind="stable")
-    lam, q = lam[order], q[:, order]
+    # q[:, order] alone is Fortran-ordered (numpy puts the indexed axis first): the engines
+    # gather rows of it every block, which made the modal loop 20-30 % slower
+    lam, q = lam[order], np.ascontiguousarray(q[:, order])
     q /= np.sqrt(np.einsum("ik,ik->k", q, M @ q))
     return lam, q
 
