@@ -12,21 +12,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from catenary_io.errors import InputError, Problem
+from catenary_io.model import id_positions
 
 
 def node_positions(node_ids: np.ndarray, wanted) -> np.ndarray:
     """Positions of ``wanted`` node ids in ``node_ids``; names the missing ones."""
     wanted = np.atleast_1d(np.asarray(wanted, dtype=np.int64))
-    order = np.argsort(node_ids, kind="stable")
-    pos = np.searchsorted(node_ids[order], wanted)
-    pos = np.clip(pos, 0, max(len(order) - 1, 0))
-    found = node_ids[order][pos] == wanted if len(order) else np.zeros(len(wanted), bool)
-    if not np.all(found):
-        missing = wanted[~found]
+    pos = id_positions(node_ids, wanted)
+    if np.any(pos < 0):
+        missing = wanted[pos < 0]
         raise InputError(Problem(f"{len(missing)} node(s) are not in this result (first: "
                                  f"{', '.join(str(n) for n in missing[:5])})",
                                  entity="node ids"))
-    return order[pos]
+    return pos
 
 
 def check_matches(result, model) -> None:

@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 
-from catenary_io.model import Model, element_tension
+from catenary_io.model import Model, default_unstressed_lengths
 
 POISSON = 0.3  # [U] for GJ = E / (2 (1 + nu)) * 2 I of a round wire; torsion barely matters
 OUT_OF_PLANE = (1, 3, 5)
@@ -179,12 +179,6 @@ def _nodal(n: int, pos: np.ndarray, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def default_unstressed(model: Model, length_ref: np.ndarray) -> np.ndarray:
-    """Unstressed lengths when the model gives none (see the module docstring)."""
-    return length_ref / (1.0 + element_tension(model) / model.element_property(
-        "axial_stiffness"))
-
-
 MASS_WEIGHTS = {"consistent": (2 / 6, 1 / 6), "lumped": (1 / 2, 0.0), "mixed": (5 / 12, 1 / 12)}
 
 
@@ -266,7 +260,7 @@ def prepare(model: Model, *, mass: str = "mixed", planar: bool | None = None) ->
     E = model.element_property("youngs_modulus")
     EI = model.element_property("bending_stiffness")
     unstressed = (model.unstressed_length if model.unstressed_length is not None
-                  else default_unstressed(model, L))
+                  else default_unstressed_lengths(model))
     # bending and torsion of wires: constant
     I2 = EI[beam] / E[beam]  # second moment I [m^4]
     GJ = E[beam] / (2 * (1 + POISSON)) * 2 * I2
