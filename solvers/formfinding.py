@@ -24,9 +24,9 @@ import numpy as np
 import scipy.sparse.linalg as sla
 
 from catenary_io.errors import ConvergenceError, InputError
-from catenary_io.model import Model
+from catenary_io.model import Model, element_tension
 from catenary_io.results import FormFindingReport, StaticResult
-from solvers.assembly import Assembly, element_tension, internal_force, prepare, with_state
+from solvers.assembly import Assembly, internal_force, prepare, with_state
 from solvers.statics import NonlinearSettings, solve_static
 
 log = logging.getLogger(__name__)
