@@ -254,8 +254,8 @@ def _optional_counts(f, name: str, default: list[int]) -> list[int]:
     if not has(f, name):
         return default
     value = dataset(f, name, 1, "i")
-    same_length(f, ["static/increment_load_factor", name], [np.zeros(len(default)), value],
-                [0, 0])
+    refuse_unless(f, len(value) == len(default), name, f"holds {len(value)} counts, "
+                  f"/static/increment_load_factor {len(default)} increments")
     refuse_unless(f, np.all(value >= 0), name, "holds a negative count")
     return [int(v) for v in value]
 
