@@ -50,7 +50,7 @@ from solvers.dynamics import ContactWire, Integrator, LinearLine, ModalEngine
 log = logging.getLogger(__name__)
 STEPS_PER_PERIOD = 20  # HHT's period error at 20 steps a period is about 0.4 %
 DENSE_LIMIT = 12000  # reduced size up to which the modes come from one dense solve (a
-# chain of 8 000 coordinates: about a minute; beyond, sparse shift-invert by parts)
+# chain of 10 831 coordinates: 170 s on 2 cores; beyond, sparse shift-invert by parts)
 
 
 #: survey-point roles on the contact wire that get attachment vectors by default: every
@@ -237,7 +237,7 @@ class BodyEngine(ModalEngine):
                               "(unrestrained or unstable)")
         self.lam, self.n = lam, len(lam)
         self.f_cut = f_cut if f_cut is not None else float(np.sqrt(lam[-1]) / (2 * np.pi))
-        self.phi = np.ascontiguousarray(line.O @ psi)
+        self.phi = _rows_times(line.O, psi)
         self.PhiD = line.D.T @ psi
         self.Dt = self.PhiD
         a, b = line.rayleigh
@@ -249,7 +249,7 @@ class BodyEngine(ModalEngine):
         if self.residual:
             self._solve = _factor(line.K, line.name)
             KinvD = self._solve(line.D) if line.D.shape[1] else np.zeros((line.n, 0))
-            self._KinvD = np.asarray(line.O @ KinvD)
+            self._KinvD = _rows_times(line.O, KinvD)
             self.Gdd = self.Gdd + (line.D.T @ KinvD - (self.PhiD / lam) @ self.PhiD.T) / self.c1
         scale = 1.0 / self.keff - (1.0 / (self.c1 * lam) if self.residual else 0.0)
         self._dropper_weights = np.ascontiguousarray((self.PhiD * scale).T)
@@ -276,12 +276,18 @@ def _modes(K, M, f_cut):
         Kd = K.toarray() if sp.issparse(K) else K
         Md = M.toarray() if sp.issparse(M) else M
         try:
-            if hi is None:
-                return la.eigh(Kd, Md)
-            return la.eigh(Kd, Md, subset_by_value=(-np.inf, hi))
+            # every pair by divide and conquer, then the cut-off: LAPACK's subset driver
+            # (bisection and inverse iteration) took 1 706 s for the 9 000 modes below
+            # 100 Hz of a 10 831-coordinate chain, whose modes come in clusters of near-equal
+            # ones (one per span and band); divide and conquer took 170 s for all of them
+            lam, psi = la.eigh(Kd, Md, driver="gvd")
         except la.LinAlgError as exc:
             raise SolverError(f"the body's eigenproblem failed ({exc}): is its mass "
                               "positive definite?") from None
+        if hi is None:
+            return lam, psi
+        keep = int(np.searchsorted(lam, hi, side="right"))
+        return lam[:keep], psi[:, :keep]
     if hi is None:
         raise InputError(Problem(f"a chain of {K.shape[0]} coordinates is integrated in its "
                                  "modes below a cut-off: give one (the modal engine, "
@@ -289,6 +295,25 @@ def _modes(K, M, f_cut):
     from solvers.modes import modes_below
 
     return modes_below(K, M, hi)
+
+
+OBSERVATION_ROWS = 2000  # rows of a chain's observation matrix multiplied at once
+
+
+def _rows_times(O, X: np.ndarray) -> np.ndarray:
+    """``O X`` (C-ordered). A chain's ``O`` is sparse but each of its rows is dense over
+    one body's coordinates: rows a block at a time, each block dense over the columns it
+    uses, so the product is one matrix product per block (the sparse product of a 10 831-
+    coordinate chain's 10 265 modes took 130 s, memory-bound)."""
+    if not sp.issparse(O):
+        return np.ascontiguousarray(O @ X)
+    O = O.tocsr()
+    out = np.empty((O.shape[0], X.shape[1]))
+    for a in range(0, O.shape[0], OBSERVATION_ROWS):
+        block = O[a:a + OBSERVATION_ROWS]
+        cols = np.unique(block.indices)
+        out[a:a + block.shape[0]] = block[:, cols].toarray() @ X[cols]
+    return out
 
 
 def _factor(K, name: str):
