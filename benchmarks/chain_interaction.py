@@ -1,16 +1,21 @@
 """The 2.2 km example's overlap run on its chain of bodies against the full engine.
 
     python benchmarks/chain_interaction.py               # DSA380 at 200 km/h across the
-                                                         # first overlap, chain cap 2000
-    python benchmarks/chain_interaction.py --fmax 30 --f-cut 75 --speed 200
-    python benchmarks/chain_interaction.py --fmax 40 --exact-contact-wire   # the body
-                                           # recipe of the README (modes to 100 Hz)
+                                                         # first overlap, the body recipe
+    python benchmarks/chain_interaction.py --fmax 30 --f-cut 75 --cubic   # session 9's
+                                           # chain: modes to 75 Hz, cubic bending
 
-Measured (2026-12-17, defaults, load 3-10 on 2 cores): the chain of 7 bodies (8 228
-coordinates, largest 1 408) against the full engine (38 830 DOF) over 128-448 m: mean
-+0.01 %, sigma -1.6 %, statistical max -0.6 % and min +3.0 %, max +1.2 %, min +8.8 %,
-uplift +0.3 %; 5.3 s against 40.6 s per simulated second, but 2 279 s of set-up for the
-chain (the dense eigensolve of 8 228 coordinates at that load; reduction 269 s).
+Measured (2026-12-17, idle, load 1.2 on 2 cores), the defaults: the body recipe of the
+README (modes to 100 Hz, attachment vectors at both ends of every dropper, the contact
+wire's exact tensioned-beam bending), the chain's modes below 100 Hz plus the others'
+residual flexibility. 7 bodies, 10 831 coordinates (largest 1 849), against the full
+engine (38 830 DOF) over 128-448 m: mean -0.00 %, sigma -0.47 %, statistical max -0.19 %
+and min +0.87 %, max +1.88 %, min -2.33 %, uplift -0.03 %; 2.8-3.2 s against 4.3-5.8 s
+per simulated second (three runs). Set-up: 42-50 s of reduction, then 192 s for the
+chain's engine, about 150 s of it the dense eigensolve of its 10 831 coordinates (1 706 s with
+LAPACK's subset driver before, see solvers/body_engine.py).
+Session 9's chain (modes to 75 Hz, cubic bending, 8 228 coordinates; load 3-10): min
++8.8 %, sigma -1.6 %, the others within 1.3 %.
 
 The line is form-found once (cached, not timed). The full engine runs the linearised line
 (every free DOF, banded). The chain is the line cut into Craig-Bampton bodies of at most
@@ -45,12 +50,13 @@ def _rel(st, ref, q: str) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmax", type=float, default=30.0)
-    ap.add_argument("--f-cut", type=float, default=75.0)
+    ap.add_argument("--fmax", type=float, default=40.0)
+    ap.add_argument("--f-cut", type=float, default=100.0)
     ap.add_argument("--speed", type=float, default=200.0)
     ap.add_argument("--cap", type=int, default=2000)
-    ap.add_argument("--exact-contact-wire", action="store_true",
-                    help="reduce with the contact wire's exact tensioned-beam bending")
+    ap.add_argument("--cubic", action="store_true",
+                    help="reduce with cubic contact-wire bending instead of the exact "
+                         "tensioned-beam element")
     args = ap.parse_args()
 
     from chain_benchmark import _line
@@ -85,7 +91,7 @@ def main() -> None:
     t0 = time.perf_counter()
     chain = reduce_chain(model, static, 2.5 * args.fmax, args.cap, interface_nodes=sup,
                          attachment_nodes=interaction_attachment(model),
-                         exact_contact_wire=args.exact_contact_wire)
+                         exact_contact_wire=not args.cubic)
     t_red = time.perf_counter() - t0
     t0 = time.perf_counter()
     bl = body_line(chain, track_of(line), name="La-Ka chain")
