@@ -152,6 +152,11 @@ def test_en50318_on_its_reduced_body(tmp_path):
     on_body = _stats(body_line(body, track_of(line)), SPEEDS)
     _within(on_body, full, 0.02)
     _within(on_body, modal, 0.02)
+    # why 100 Hz and not 2.5 x 20 Hz: the line in its own modes to 50 Hz, with the residual
+    # flexibility of the rest, misses the minimum at 300 km/h by about 20 % (measured
+    # -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz -0.2 %)
+    coarse = _stats(line, SPEEDS[1:], engine="modal", f_cut=50.0)[0]
+    assert coarse.min < 0.9 * full[1].min, (coarse.min, full[1].min)
     kgg, op2, deck = nastran_files(model, static, tmp_path)
     reduce_nastran(kgg, deck, tmp_path / "nastran.h5", interface_grids=_supports(model),
                    fmax=40.0, attachment_grids=attach, preload=op2, exact_contact_wire=True)
