@@ -70,6 +70,36 @@ def test_two_pantographs_on_a_body_follow_the_full_engine_on_a_short_line(short)
     assert mem.info["engine"] == "body" and mem.info["dof"] == body.size
 
 
+def test_a_chain_of_recipe_bodies_follows_the_full_engine():
+    """EN 50318 in 6 spans of 1 m elements cut into a chain of recipe bodies (modes to
+    100 Hz, attachment vectors at both dropper ends, the exact contact-wire bending), run
+    in the chain's modes below 100 Hz plus the others' residual flexibility: every
+    quantity within 2 % of the full engine on the line (measured: 0.8 %; the same chain to
+    50 Hz with cubic bending had its maximum 6.9 % low). The chain's observation rows are
+    sparse, multiplied by the modes a block at a time (``_rows_times``), which must equal
+    the sparse product."""
+    from solvers.body_engine import _rows_times
+    from solvers.chain import reduce_chain
+
+    ff = form_find(build_model(generate(en50318(6).with_changes(element_length=1.0))))
+    model, static = ff.model, ff.static
+    line = linearise(model, static)
+    chain = reduce_chain(model, static, 100.0, 700, interface_nodes=_supports(model),
+                         attachment_nodes=interaction_attachment(model),
+                         exact_contact_wire=True)
+    assert len(chain.bodies) >= 2
+    bl = body_line(chain, track_of(line))
+    X = np.random.default_rng(0).standard_normal((bl.n, 7))
+    np.testing.assert_allclose(_rows_times(bl.O, X), bl.O @ X, rtol=0, atol=1e-12)
+    pan = [Pan(read_pantograph("en50318"))]
+    s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1)
+    full = statistics(simulate(line, pan, s), 0)
+    on_chain = simulate(bl, pan, InteractionSettings(speed_kmh=250, run_in=1, run_out=1,
+                                                     engine="modal", f_cut=100.0))
+    assert on_chain.info["engine"] == "body" and on_chain.info["dof"] < bl.n
+    _within([statistics(on_chain, 0)], [full], 0.02)
+
+
 def test_what_a_body_cannot_represent_is_refused(short, tmp_path):
     model, line, body, path = short
     bl = load_line(str(path))
