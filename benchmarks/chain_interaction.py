@@ -12,10 +12,10 @@ residual flexibility. 7 bodies, 10 831 coordinates (largest 1 849), against the 
 engine (38 830 DOF) over 128-448 m: mean -0.00 %, sigma -0.47 %, statistical max -0.19 %
 and min +0.87 %, max +1.88 %, min -2.33 %, uplift -0.03 %; 2.8-3.2 s against 4.3-5.8 s
 per simulated second (three runs). Set-up: 42-50 s of reduction, then 192 s for the
-chain's engine, about 150 s of it the dense eigensolve of its 10 831 coordinates (1 706 s with
+chain's engine, 150-170 s of it the dense eigensolve of its 10 831 coordinates (1 706 s with
 LAPACK's subset driver before, see solvers/body_engine.py).
 Session 9's chain (modes to 75 Hz, cubic bending, 8 228 coordinates; load 3-10): min
-+8.8 %, sigma -1.6 %, the others within 1.3 %.
++8.8 %, statistical min +3.0 %, sigma -1.6 %, the others within 1.3 %.
 
 The line is form-found once (cached, not timed). The full engine runs the linearised line
 (every free DOF, banded). The chain is the line cut into Craig-Bampton bodies of at most

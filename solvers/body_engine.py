@@ -50,7 +50,7 @@ from solvers.dynamics import ContactWire, Integrator, LinearLine, ModalEngine
 log = logging.getLogger(__name__)
 STEPS_PER_PERIOD = 20  # HHT's period error at 20 steps a period is about 0.4 %
 DENSE_LIMIT = 12000  # reduced size up to which the modes come from one dense solve (a
-# chain of 10 831 coordinates: 170 s on 2 cores; beyond, sparse shift-invert by parts)
+# chain of 10 831 coordinates: 150-170 s on 2 cores; beyond, sparse shift-invert by parts)
 
 
 #: survey-point roles on the contact wire that get attachment vectors by default: every
@@ -277,9 +277,9 @@ def _modes(K, M, f_cut):
         Md = M.toarray() if sp.issparse(M) else M
         try:
             # every pair by divide and conquer, then the cut-off: LAPACK's subset driver
-            # (bisection and inverse iteration) took 1 706 s for the 9 000 modes below
+            # (bisection and inverse iteration) took 1 706 s for the 10 265 modes below
             # 100 Hz of a 10 831-coordinate chain, whose modes come in clusters of near-equal
-            # ones (one per span and band); divide and conquer took 170 s for all of them
+            # ones (one per span and band); divide and conquer took 150-170 s for all
             lam, psi = la.eigh(Kd, Md, driver="gvd")
         except la.LinAlgError as exc:
             raise SolverError(f"the body's eigenproblem failed ({exc}): is its mass "

@@ -70,7 +70,7 @@ def test_two_pantographs_on_a_body_follow_the_full_engine_on_a_short_line(short)
     assert mem.info["engine"] == "body" and mem.info["dof"] == body.size
 
 
-def test_a_chain_of_recipe_bodies_follows_the_full_engine():
+def test_a_chain_of_recipe_bodies_follows_the_full_engine(monkeypatch):
     """EN 50318 in 6 spans of 1 m elements cut into a chain of recipe bodies (modes to
     100 Hz, attachment vectors at both dropper ends, the exact contact-wire bending), run
     in the chain's modes below 100 Hz plus the others' residual flexibility: every
@@ -78,6 +78,7 @@ def test_a_chain_of_recipe_bodies_follows_the_full_engine():
     50 Hz with cubic bending had its maximum 6.9 % low). The chain's observation rows are
     sparse, multiplied by the modes a block at a time (``_rows_times``), which must equal
     the sparse product."""
+    import solvers.body_engine
     from solvers.body_engine import _rows_times
     from solvers.chain import reduce_chain
 
@@ -89,8 +90,11 @@ def test_a_chain_of_recipe_bodies_follows_the_full_engine():
                          exact_contact_wire=True)
     assert len(chain.bodies) >= 2
     bl = body_line(chain, track_of(line))
-    X = np.random.default_rng(0).standard_normal((bl.n, 7))
-    np.testing.assert_allclose(_rows_times(bl.O, X), bl.O @ X, rtol=0, atol=1e-12)
+    X = np.asfortranarray(np.random.default_rng(0).standard_normal((bl.n, 7)))
+    for rows in (solvers.body_engine.OBSERVATION_ROWS, 37):  # one block, then many
+        monkeypatch.setattr(solvers.body_engine, "OBSERVATION_ROWS", rows)
+        np.testing.assert_allclose(_rows_times(bl.O, X), bl.O @ X, rtol=1e-12, atol=1e-12)
+    monkeypatch.undo()
     pan = [Pan(read_pantograph("en50318"))]
     s = InteractionSettings(speed_kmh=250, run_in=1, run_out=1)
     full = statistics(simulate(line, pan, s), 0)
@@ -184,7 +188,8 @@ def test_en50318_on_its_reduced_body(tmp_path):
     _within(on_body, modal, 0.02)
     # why 100 Hz and not 2.5 x 20 Hz: the line in its own modes to 50 Hz, with the residual
     # flexibility of the rest, misses the minimum at 300 km/h by about 20 % (measured
-    # -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz -0.2 %)
+    # -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz -0.2 %). Should a
+    # better modal engine ever hold 50 Hz to 2 %, this fails and the recipe can be revisited
     coarse = _stats(line, SPEEDS[1:], engine="modal", f_cut=50.0)[0]
     assert coarse.min < 0.9 * full[1].min, (coarse.min, full[1].min)
     kgg, op2, deck = nastran_files(model, static, tmp_path)
