@@ -218,8 +218,6 @@ def load_body(path: Path):
     return body_line(body, read_track(path), name=str(path))
 
 
-
-
 def is_body(catenary: str) -> bool:
     """Whether ``catenary`` names a reduced body file or a chain folder."""
     from catenary_io.hdf5 import file_format
