@@ -328,17 +328,24 @@ def _residual_loads(part: _Partition, Mf: sp.csc_matrix, free: np.ndarray,
 
 def _residual_vectors(part: _Partition, parts: list, loads: list) -> np.ndarray:
     """The static responses ``K_ii^-1 loads`` less what the kept modes carry, a
-    mass-orthonormal set (dependent vectors dropped) ``(n_interior, k)``."""
+    mass-orthonormal set (dependent vectors dropped) ``(n_interior, k)``.
+
+    Projected and orthonormalised twice ("twice is enough"): a static response is mostly
+    its low modes, so what is left after one projection has lost digits, and the
+    orthonormalisation of nearly dependent ones magnifies that (EN 50318 with every
+    contact-wire node: 1.3e-4 of mass coupling to the modes after one pass)."""
     if not loads:
         return np.zeros((len(part.interior), 0))
     R = part.lu.solve(np.hstack(loads))
-    MR = part.Mii @ R
-    for dofs, _, vecs in parts:  # remove what the kept modes already carry
-        R[dofs] -= vecs @ (vecs.T @ MR[dofs])
-    G = R.T @ (part.Mii @ R)
-    w, V = np.linalg.eigh(0.5 * (G + G.T))
-    keep = w > 1e-10 * w.max()
-    return R @ (V[:, keep] / np.sqrt(w[keep]))
+    for _ in range(2):
+        MR = part.Mii @ R
+        for dofs, _, vecs in parts:  # remove what the kept modes already carry
+            R[dofs] -= vecs @ (vecs.T @ MR[dofs])
+        G = R.T @ (part.Mii @ R)
+        w, V = np.linalg.eigh(0.5 * (G + G.T))
+        keep = w > 1e-10 * w.max()
+        R = R @ (V[:, keep] / np.sqrt(w[keep]))
+    return R
 
 
 def _basis(n_free: int, part: _Partition, parts: list, n_modes: int,
