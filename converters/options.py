@@ -214,7 +214,8 @@ with_reduce_options = decorated([  # catenary reduce's, after SOURCE and -o
                  "interface."),
     click.option("--attachment", "attachment_roles", default="", help="Contact-wire survey "
                  "point roles (e.g. dropper,steady_arm) whose vertical loads get residual "
-                 "attachment vectors; dropper: both ends of every dropper."),
+                 "attachment vectors; dropper: both ends of every dropper; contact_wire: "
+                 "every contact-wire node (what modes to 2.5 x 20 Hz need at 300 km/h)."),
     click.option("--exact-contact-wire", is_flag=True, help="The contact wire's bending by "
                  "the exact tensioned-beam element, as the interaction's line has it (for a "
                  "body a pantograph runs on)."),

@@ -60,16 +60,25 @@ CONTACT_POINT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
 
 def interaction_attachment(model: Model, roles=CONTACT_POINT_ROLES) -> np.ndarray:
     """Node ids for attachment vectors that make a body fit for a pantograph run: the
-    contact wire's survey points with ``roles`` and both ends of every dropper element
-    (``dropper`` among ``roles``; a deck read back has elements but no survey points).
+    contact wire's survey points with ``roles``, both ends of every dropper element
+    (``dropper`` among ``roles``; a deck read back has elements but no survey points) and
+    every node of the contact wires (``contact_wire`` among ``roles``).
+
     Without the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318
     at 250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
-    20 % above the full engine's with the contact-wire points alone, 4 % with both ends."""
+    20 % above the full engine's with the contact-wire points alone, 4 % with both ends.
+    With fixed-interface modes to 2.5 x 20 Hz only, the minimum at 300 km/h needs the
+    contact wire's every node as well (EN 50318, 0.25 m elements: within 0.4 % of the full
+    engine with every node, 8 % low with every second node, 9 % with every fourth): the
+    contact wire between droppers answers well above 50 Hz there, and the attachment
+    vectors at its nodes keep its own stiffness and mass in the body exactly."""
     pts = model.points
     cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
     nodes = [pts.node[cw & np.isin(pts.role, list(roles))]]
     if "dropper" in roles:
         nodes.append(model.elements.nodes[model.element_roles == "dropper"].reshape(-1))
+    if "contact_wire" in roles:
+        nodes.append(model.elements.nodes[model.element_roles == "contact_wire"].reshape(-1))
     return np.unique(np.concatenate(nodes).astype(np.int64))
 
 
