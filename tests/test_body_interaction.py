@@ -5,6 +5,8 @@ line's track against the full engine on the whole line, and what a body cannot d
 import h5py
 import numpy as np
 import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
 
 from catenary_io.contact import InteractionSettings, Pan
 from catenary_io.design import generate
@@ -159,19 +161,23 @@ def _within(stats, refs, rel):
 
 def test_en50318_on_its_reduced_body(tmp_path):
     """The reference case at 250 and 300 km/h (0.25 m elements) on its Craig-Bampton body:
-    modes to 100 Hz (5 x the 20 Hz of the statistics), interface at supports and steady
-    arms, attachment vectors at the contact wire's points and both ends of every dropper,
-    the exact tensioned-beam bending of the contact wire (the full engine's). Every
-    EN 50318 quantity within 2 % of the full engine and of the modal engine (modes to
-    150 Hz + residual flexibility; with modes to 80 Hz its own minimum at 250 km/h is
-    2.2 % below the full engine's). The same for the body of the same line reduced from
-    what a Nastran user has (KGG at the GRID geometry and MGG as OP4, the SOL 106 OP2, the
-    deck; ``reduce_nastran`` with the same interface, attachment and modes, its track from
-    the deck at the OP2's equilibrium) and read back from its file (measured: minimum
-    +0.50 / -0.38 %; before KGG was turned to the equilibrium chords +5.3 / -2.9 %)."""
+    interface at supports and steady arms, fixed-interface modes to 2.5 x 20 Hz (the
+    statistics' band), attachment vectors at the contact wire's points, both ends of every
+    dropper and every contact-wire node, the exact tensioned-beam bending of the contact
+    wire (the full engine's). Every EN 50318 quantity within 2 % of the full engine and of
+    the modal engine (modes to 150 Hz + residual flexibility; with modes to 80 Hz its own
+    minimum at 250 km/h is 2.2 % below the full engine's). Then the smaller recipe body:
+    modes to 5 x 20 Hz and the attachment vectors at the points and droppers only.
+
+    The same for the body of the same line reduced from what a Nastran user has (KGG at
+    the GRID geometry and MGG as OP4, the SOL 106 OP2, the deck; ``reduce_nastran`` with
+    the same interface, attachment and modes to 2.5 x 20 Hz, its track from the deck at
+    the OP2's equilibrium) and read back from its file (measured, with modes to 100 Hz:
+    minimum +0.50 / -0.38 %; before KGG was turned to the equilibrium chords +5.3 / -2.9 %)."""
     from converters.en50318 import SPEEDS, reference_model
     from converters.reduce import reduce_nastran
     from converters.simulate import load_body
+    from solvers.body_engine import CONTACT_POINT_ROLES
     from tests.lines import nastran_files
 
     ff = form_find(reference_model())
@@ -179,29 +185,40 @@ def test_en50318_on_its_reduced_body(tmp_path):
     line = linearise(model, static)
     full = _stats(line, SPEEDS)
     modal = _stats(line, SPEEDS, engine="modal", f_cut=150.0)
-    attach = interaction_attachment(model)
-    body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)), 100.0,
-                         attachment=interface_dofs(model, attach, (2,)),
+    interface = interface_dofs(model, _supports(model), (2,))
+    every_node = interaction_attachment(model, CONTACT_POINT_ROLES + ("contact_wire",))
+    body = craig_bampton(model, static, interface, 2.5 * 20.0,
+                         attachment=interface_dofs(model, every_node, (2,)),
                          exact_contact_wire=True)
     on_body = _stats(body_line(body, track_of(line)), SPEEDS)
     _within(on_body, full, 0.02)
     _within(on_body, modal, 0.02)
-    # why 100 Hz and not 2.5 x 20 Hz: the line in its own modes to 50 Hz, with the residual
-    # flexibility of the rest, misses the minimum at 300 km/h by about 20 % (measured
-    # -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz -0.2 %). Should a
-    # better modal engine ever hold 50 Hz to 2 %, this fails and the recipe can be revisited
+    attach = interaction_attachment(model)
+    recipe = craig_bampton(model, static, interface, 100.0,
+                           attachment=interface_dofs(model, attach, (2,)),
+                           exact_contact_wire=True)
+    assert recipe.size < body.size
+    on_recipe = _stats(body_line(recipe, track_of(line)), SPEEDS)
+    _within(on_recipe, full, 0.02)
+    _within(on_recipe, modal, 0.02)
+    # why the 50 Hz body needs every contact-wire node: the line in its own modes to
+    # 50 Hz, with the residual flexibility of the rest, misses the minimum at 300 km/h by
+    # about 20 % (measured -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz
+    # -0.2 %): the contact wire between droppers answers well above 50 Hz there
     coarse = _stats(line, SPEEDS[1:], engine="modal", f_cut=50.0)[0]
     assert coarse.min < 0.9 * full[1].min, (coarse.min, full[1].min)
     kgg, op2, deck = nastran_files(model, static, tmp_path)
     reduce_nastran(kgg, deck, tmp_path / "nastran.h5", interface_grids=_supports(model),
-                   fmax=40.0, attachment_grids=attach, preload=op2, exact_contact_wire=True)
+                   fmax=20.0, attachment_grids=every_node, preload=op2,
+                   exact_contact_wire=True)
     _within(_stats(load_body(tmp_path / "nastran.h5"), SPEEDS), full, 0.02)
 
 
 def test_reduce_then_simulate_on_the_command_line(tmp_path):
     """What a user types: a designed line, its body (attachment vectors at the droppers'
-    ends and the steady arms, the exact contact-wire bending), the pantograph on the body
-    against the pantograph on the line; the body file read by h5py has its track."""
+    ends, the steady arms and every contact-wire node, the exact contact-wire bending), the
+    pantograph on the body against the pantograph on the line; the body file read by h5py
+    has its track and more attachment vectors than the droppers' ends alone could give."""
     import json
 
     line = tmp_path / "line.csv"
@@ -209,10 +226,11 @@ def test_reduce_then_simulate_on_the_command_line(tmp_path):
              str(line)]).check_returncode()
     body = tmp_path / "body.h5"
     res = run_cli(["reduce", str(line), "-o", str(body), "--fmax", "20",
-                   "--attachment", "dropper,steady_arm", "--exact-contact-wire"])
+                   "--attachment", "dropper,steady_arm,contact_wire", "--exact-contact-wire"])
     assert res.returncode == 0, res.stderr
     with h5py.File(body) as f:
         assert f["track/wires/0/x"].shape[0] > 100 and len(f["track/droppers/N0"]) == 45
+        assert f["checks"].attrs["attachment"] > 2 * 45 + 10
     runs = {}
     for name, source in (("line", line), ("body", body)):
         res = run_cli(["-q", "simulate", str(source), "en50318", "--speed", "250",
@@ -221,3 +239,36 @@ def test_reduce_then_simulate_on_the_command_line(tmp_path):
         runs[name] = json.loads(res.stdout)["statistics"][0]
     assert runs["body"]["mean"] == pytest.approx(runs["line"]["mean"], rel=0.005)
     assert runs["body"]["std"] == pytest.approx(runs["line"]["std"], rel=0.05)
+
+
+def test_attachment_at_every_contact_wire_node_makes_its_static_flexibility_exact():
+    """What ``--attachment ...,contact_wire`` is for: a vertical load anywhere on the
+    contact wire gets the line's own static deflection from the body, not only at the
+    droppers and steady arms. The flexibility the pantograph sees at each contact-wire node
+    (its row of the body's observation matrix through ``K_r^-1``), against the full line's
+    ``K^-1`` at the same DOF: exact with every node (measured 2e-14); with the points and
+    droppers alone and modes to 20 Hz, 46 % off at the worst node between them."""
+    from solvers.body_engine import CONTACT_POINT_ROLES
+
+    ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
+    model, static = ff.model, ff.static
+    line = linearise(model, static)
+    track = track_of(line)
+    dofs = line.wires[0].dofs[:, 0]
+    dofs = dofs[dofs >= 0]
+    E = sp.csc_matrix((np.ones(len(dofs)), (dofs, np.arange(len(dofs)))),
+                      shape=(line.n, len(dofs)))
+    full = (E.T @ sla.splu(line.K.tocsc()).solve(E.toarray())).diagonal()
+    errors = {}
+    for roles in (CONTACT_POINT_ROLES, CONTACT_POINT_ROLES + ("contact_wire",)):
+        att = interaction_attachment(model, roles)
+        body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)),
+                             20.0, attachment=interface_dofs(model, att, (2,)),
+                             exact_contact_wire=True)
+        on = body_line(body, track)
+        rows = on.wires[0].dofs[:, 0]
+        O = np.asarray(on.O)[rows[rows >= 0]]
+        flex = np.einsum("ij,ji->i", O, np.linalg.solve(on.K, O.T))
+        errors[roles[-1]] = np.abs(flex / full - 1).max()
+    assert errors["contact_wire"] < 1e-6, errors
+    assert errors[CONTACT_POINT_ROLES[-1]] > 1e-2, errors
