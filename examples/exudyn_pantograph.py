@@ -12,6 +12,8 @@ integration [s].
 
     python examples/exudyn_pantograph.py          # 10 spans of 0.25 m elements, 250, 300 km/h
     python examples/exudyn_pantograph.py --small  # 4 spans of 1 m elements, 250 km/h
+    python examples/exudyn_pantograph.py --every-node  # modes to 2.5 x 20 Hz, attachment
+                                                       # vectors at every contact-wire node
 
 ``--small`` is what the tests run: its statistics are not the reference case's.
 Needs Exudyn (``pip install exudyn``).
@@ -26,7 +28,14 @@ in %; wall times of the time integration on 2 cores shared with other jobs):
     body    300  +0.02  -0.62  -0.27  -0.52  +0.22
     exudyn  300  +0.02  -0.60  -0.24  -0.48  +0.23   37 s, 3.1 s, 84 s
 
-    modes to 2.5 x 20 Hz, cubic contact-wire bending (1173 coordinates)
+    --every-node (3424 coordinates: modes to 2.5 x 20 Hz, attachment vectors at every
+    contact-wire node too, exact contact-wire bending; the body of #20's Done-when)
+    body    250  +0.00  +0.07  +0.01  -0.12  -0.03
+    exudyn  250  -0.00  +0.09  +0.02  -0.20  -0.03   14 s, 1.8 s, 57 s
+    body    300  +0.00  -0.06  +0.08  +0.33  +0.08
+    exudyn  300  +0.00  -0.03  +0.12  +0.36  +0.09   12 s, 1.5 s, 45 s
+
+    modes to 2.5 x 20 Hz, cubic contact-wire bending, no --every-node (1173 coordinates)
     body    250  +0.03  -2.55  -0.93  +4.70  +0.03
     exudyn  250  +0.03  -2.54  -0.92  +4.65  +0.03   35 s, 2.0 s, 52 s
     body    300  +0.06  -0.84  -3.95  +1.21  +0.40
@@ -51,7 +60,7 @@ from catenary_io.presets import en50318
 from converters.chain import interaction_attachment
 from converters.en50318 import ELEMENT_LENGTH, SPEEDS
 from converters.exudyn_pantograph import run_pantograph_exudyn
-from solvers.body_engine import body_line, track_of
+from solvers.body_engine import CONTACT_POINT_ROLES, body_line, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
 from solvers.interaction import simulate
@@ -59,20 +68,24 @@ from solvers.reduction import craig_bampton, interface_dofs
 from solvers.statistics import statistics
 
 F_MAX = 2.5 * 40.0  # [Hz] fixed-interface modes kept (2.5 x 20 Hz: the table above)
+F_MAX_EVERY_NODE = 2.5 * 20.0  # [Hz] with attachment vectors at every contact-wire node
 KEYS = ("mean", "std", "max", "min", "uplift_mm")
 
 
 def line_and_body(n_spans: int, element_length: float, f_max: float = F_MAX,
-                  exact_contact_wire: bool = True):
+                  exact_contact_wire: bool = True, every_node: bool = False):
     """``(line, body line, body)``: the linearised line, its body with the track
-    (:class:`BodyLine`) and the body itself (:class:`ReducedBody`, what a body file holds)."""
+    (:class:`BodyLine`) and the body itself (:class:`ReducedBody`, what a body file holds).
+    ``every_node``: attachment vectors at every contact-wire node as well."""
     ff = form_find(build_model(generate(en50318(n_spans).with_changes(
         element_length=element_length))))
     model, static = ff.model, ff.static
     pts = model.points
     supports = np.unique(pts.node[np.isin(pts.role, ["support", "steady_arm"])])
+    roles = CONTACT_POINT_ROLES + (("contact_wire",) if every_node else ())
+    attach = interaction_attachment(model, roles)
     body = craig_bampton(model, static, interface_dofs(model, supports, (2,)), f_max,
-                         attachment=interface_dofs(model, interaction_attachment(model), (2,)),
+                         attachment=interface_dofs(model, attach, (2,)),
                          exact_contact_wire=exact_contact_wire)
     line = linearise(model, static)
     return line, body_line(body, track_of(line)), body
@@ -99,12 +112,14 @@ def row(name: str, result, ref=None) -> str:
 
 
 def main(argv: list[str]) -> int:
-    small = "--small" in argv
+    small, every_node = "--small" in argv, "--every-node" in argv
     n_spans, element_length = (4, 1.0) if small else (10, ELEMENT_LENGTH)
+    f_max = F_MAX_EVERY_NODE if every_node else F_MAX
     t0 = time.perf_counter()
-    line, body, _ = line_and_body(n_spans, element_length)
+    line, body, _ = line_and_body(n_spans, element_length, f_max, every_node=every_node)
     print(f"EN 50318, {n_spans} spans of {element_length:g} m elements: {line.n} DOF, body "
-          f"of {body.n} coordinates (modes to {F_MAX:g} Hz + attachment vectors), "
+          f"of {body.n} coordinates (modes to {f_max:g} Hz + attachment vectors"
+          f"{' at every contact-wire node' if every_node else ''}), "
           f"{time.perf_counter() - t0:.0f} s to build", flush=True)
     print(f"{'engine':<8}{'km/h':>5} " + " ".join(f"{k:>8}" for k in KEYS) + "  "
           + " ".join(f"{'d' + k[:5]:>7}" for k in KEYS) + f" {'wall_s':>8}")

@@ -42,19 +42,20 @@ def example():
 
 @pytest.fixture(scope="module")
 def short(example):
-    """(line, body line, body) of EN 50318 in 4 spans of 1 m elements, modes to 50 Hz and
-    the contact wire's cubic bending (a body half the size of the example's; with exact
-    bending and modes to 50 Hz only, its minimum force on 1 m elements is 8 % low)."""
-    return example.line_and_body(4, 1.0, f_max=50.0, exact_contact_wire=False)
+    """(line, body line, body) of EN 50318 in 4 spans of 1 m elements, the body of the
+    Done-when: modes to 2.5 x 20 Hz, attachment vectors at the droppers' ends and every
+    contact-wire node, the exact bending (637 coordinates; with the droppers' attachment
+    vectors alone and cubic bending, 484 coordinates, its minimum is 3.9 % high)."""
+    return example.line_and_body(4, 1.0, f_max=50.0, every_node=True)
 
 
 def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tmp_path,
                                                               monkeypatch):
     """The example at its small size: Exudyn's statistics within 0.3 % of our body
     engine's (the same equations, another integrator: Exudyn's generalized-alpha at the
-    spectral radius of our HHT alpha) and within 5 % of the full engine on the whole
-    line (1 m elements: the body engine itself is 4 % off there in the minimum); the force
-    histories within 1 N of the body engine's; no solution file written."""
+    spectral radius of our HHT alpha) and within 3 % of the full engine on the whole
+    line (the body engine is within 0.9 % of it there); the force histories within 1 N of
+    the body engine's; no solution file written."""
     monkeypatch.chdir(tmp_path)
     line, body, _ = short
     runs = dict(example.compare(line, body, (250.0,), 1))
@@ -62,7 +63,7 @@ def test_exudyn_runs_the_en50318_pantograph_as_our_engines_do(example, short, tm
     full, ours, exu = (statistics(runs[k], 0) for k in ("full", "body", "exudyn"))
     for q in QUANTITIES:
         assert getattr(exu, q) == pytest.approx(getattr(ours, q), rel=3e-3), q
-        assert getattr(exu, q) == pytest.approx(getattr(full, q), rel=0.05), q
+        assert getattr(exu, q) == pytest.approx(getattr(full, q), rel=0.03), q
     assert exu.mean == pytest.approx(120.0, rel=0.05)  # EN 50318's static force
     a, b = runs["body"], runs["exudyn"]
     np.testing.assert_array_equal(b.t, a.t)
