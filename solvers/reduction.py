@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,7 +39,7 @@ from catenary_io.body import (  # noqa: F401
     rayleigh_coefficients,
     rayleigh_ratio,
 )
-from catenary_io.errors import InputError
+from catenary_io.errors import InputError, Problem
 from catenary_io.model import Model
 from catenary_io.results import StaticResult
 from solvers.assembly import Assembly, geometric_stiffness, internal_force, prepare
@@ -51,6 +53,8 @@ from solvers.regulated import (
 )
 
 log = logging.getLogger(__name__)
+DEFAULT_ATTACHMENT_GB = 8.0  # memory budget of a body's attachment vectors [GB]
+ATTACHMENT_GB_VARIABLE = "CATENARY_MAX_ATTACHMENT_GB"  # raises it, the CLI included
 GROUPS = ("contact_wire", "messenger_wire", "stitch_wire")
 PROJECT_COLUMNS = 512  # basis columns per block of the projections T^T A T
 
@@ -90,8 +94,9 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     tensioned-beam element, as the interaction's line has it (:func:`solvers.dynamics.
     contact_wire_bending`), for a body a pantograph runs on: EN 50318 (0.25 m elements,
     modes to 50 Hz) had its contact force's minimum 4.7 % above the full engine's with the
-    cubic elements, 2.5 % with the exact ones. The stored checks compare with the cubic
-    full model, so they read that difference as well.
+    cubic elements, 2.5 % with the exact ones. ``catenary reduce`` checks such a body
+    against the full line with the same bending (``stiffness_change`` of
+    :func:`solvers.body_checks.body_checks`).
 
     ``regulated``: with ``tension_scales``, the body follows the line *regulated* at other
     tensions (:func:`solvers.formfinding.regulated`: the sag and the dropper lengths
@@ -211,6 +216,7 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     opt = dataclasses.replace(options or ReductionOptions(), **extras)
     Kf, Mf = Kf.tocsc(), Mf.tocsc()
     part = _partition(Kf, Mf, free, interface)
+    _check_attachment_size(len(part.interior), len(_attachment_rows(part, free, opt)))
     lam, parts = _ranked(_interior_modes(part, f_max, opt, tensions, K_G_parts), part.Mii)
     n_modes = len(lam)
     loads, n_inertia = _residual_loads(part, Mf, free, opt)
@@ -301,19 +307,13 @@ def _residual_loads(part: _Partition, Mf: sp.csc_matrix, free: np.ndarray,
     """Interior load vectors whose residual static responses join the basis (unit loads
     at the attachment DOF, then the interface's inertia loads) and the number of the
     latter."""
-    where, b, interior = part.where, part.b, part.interior
+    b, interior = part.b, part.interior
     loads = []
-    if opt.attachment is not None and len(opt.attachment):
-        att = np.asarray(opt.attachment)
-        a = where[att[att < len(where)]]
-        pos_in = np.full(len(free), -1)
-        pos_in[interior] = np.arange(len(interior))
-        a = pos_in[a[a >= 0]]
-        a = np.unique(a[a >= 0])
-        if len(a):
-            E = np.zeros((len(interior), len(a)))
-            E[a, np.arange(len(a))] = 1.0
-            loads.append(E)
+    a = _attachment_rows(part, free, opt)
+    if len(a):
+        E = np.zeros((len(interior), len(a)))
+        E[a, np.arange(len(a))] = 1.0
+        loads.append(E)
     n_inertia = 0
     if opt.interface_residual is not None and len(opt.interface_residual):
         # the interface's inertia loads on the interior, M_ii Psi + M_ib, for the chosen
@@ -326,26 +326,88 @@ def _residual_loads(part: _Partition, Mf: sp.csc_matrix, free: np.ndarray,
     return loads, n_inertia
 
 
+def _attachment_rows(part: _Partition, free: np.ndarray, opt: ReductionOptions) -> np.ndarray:
+    """Interior rows of the attachment DOF (those free and not on the interface)."""
+    if opt.attachment is None or not len(opt.attachment):
+        return np.zeros(0, np.int64)
+    att = np.asarray(opt.attachment)
+    a = part.where[att[att < len(part.where)]]
+    pos_in = np.full(len(free), -1)
+    pos_in[part.interior] = np.arange(len(part.interior))
+    a = pos_in[a[a >= 0]]
+    return np.unique(a[a >= 0])
+
+
+def attachment_budget_gb() -> float:
+    """The memory budget [GB] of a body's attachment vectors: ``CATENARY_MAX_ATTACHMENT_GB``
+    or :data:`DEFAULT_ATTACHMENT_GB`."""
+    text = os.environ.get(ATTACHMENT_GB_VARIABLE)
+    if text is None:
+        return DEFAULT_ATTACHMENT_GB
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0:
+        raise InputError(Problem(f"{ATTACHMENT_GB_VARIABLE}={text!r} is not a positive number "
+                                 "of GB", field=ATTACHMENT_GB_VARIABLE))
+    return value
+
+
+def _check_attachment_size(n_interior: int, n_att: int) -> None:
+    """Refuse, before anything is allocated, attachment vectors whose dense arrays (the
+    loads, their responses, the mass products and their part of the basis: about four
+    ``n_interior x n_att`` arrays) exceed the budget."""
+    need = 4 * 8 * n_interior * n_att / 1e9
+    budget = attachment_budget_gb()
+    if need > budget:
+        raise InputError(Problem(
+            f"{n_att} attachment vectors over {n_interior} interior DOF need about "
+            f"{need:.3g} GB, above the budget of {budget:g} GB: cut the line into a chain "
+            f"(--max-coordinates), attach fewer points, or raise the budget "
+            f"({ATTACHMENT_GB_VARIABLE}=...)", field="--attachment"))
+
+
 def _residual_vectors(part: _Partition, parts: list, loads: list) -> np.ndarray:
     """The static responses ``K_ii^-1 loads`` less what the kept modes carry, a
     mass-orthonormal set (dependent vectors dropped) ``(n_interior, k)``.
 
-    Projected and orthonormalised twice ("twice is enough"): a static response is mostly
-    its low modes, so what is left after one projection has lost digits, and the
-    orthonormalisation of nearly dependent ones magnifies that (EN 50318 with every
-    contact-wire node: 1.3e-4 of mass coupling to the modes after one pass)."""
+    Projected twice ("twice is enough"): a static response is mostly its low modes, so
+    what is left after one projection has lost digits, and the orthonormalisation of
+    nearly dependent ones magnifies that (EN 50318 with every contact-wire node: 1.3e-4
+    of mass coupling to the modes after one pass). The second orthonormalisation is the
+    symmetric one, ``R G^-1/2``: its Gram matrix is the identity to rounding, whose
+    eigenvectors are arbitrary, and ``G^-1/2`` keeps the first pass's coordinates (the
+    same body's matrices on any LAPACK)."""
     if not loads:
         return np.zeros((len(part.interior), 0))
-    R = part.lu.solve(np.hstack(loads))
-    for _ in range(2):
-        MR = part.Mii @ R
-        for dofs, _, vecs in parts:  # remove what the kept modes already carry
-            R[dofs] -= vecs @ (vecs.T @ MR[dofs])
-        G = R.T @ (part.Mii @ R)
-        w, V = np.linalg.eigh(0.5 * (G + G.T))
-        keep = w > 1e-10 * w.max()
-        R = R @ (V[:, keep] / np.sqrt(w[keep]))
+    R = _without_modes(part, parts, part.lu.solve(np.hstack(loads)))
+    w, V = _gram(part, R)
+    keep = w > 1e-10 * w.max()
+    R = _without_modes(part, parts, R @ (V[:, keep] / np.sqrt(w[keep])))
+    w, V = _gram(part, R)
+    if not len(w) or w.min() >= 0.5:
+        return R @ ((V / np.sqrt(w)) @ V.T)
+    # some lost most of their length to the modes in the second projection: noise the
+    # first pass kept, dropped as dependent (their coordinates then rotate)
+    keep = w >= 0.5
+    log.info("residual vectors: %d of %d dropped as dependent in the second projection",
+             int((~keep).sum()), len(w))
+    return R @ (V[:, keep] / np.sqrt(w[keep]))
+
+
+def _without_modes(part: _Partition, parts: list, R: np.ndarray) -> np.ndarray:
+    """``R`` less its mass projection on the kept modes (in place)."""
+    MR = part.Mii @ R
+    for dofs, _, vecs in parts:
+        R[dofs] -= vecs @ (vecs.T @ MR[dofs])
     return R
+
+
+def _gram(part: _Partition, R: np.ndarray):
+    """Eigenpairs of the mass Gram matrix ``R^T M_ii R``."""
+    G = R.T @ (part.Mii @ R)
+    return np.linalg.eigh(0.5 * (G + G.T))
 
 
 def _basis(n_free: int, part: _Partition, parts: list, n_modes: int,
