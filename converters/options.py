@@ -296,7 +296,9 @@ def reduce_request(source: str, output: str, *, max_coordinates, tension_range: 
     from pathlib import Path
 
     from converters.reduce import ReduceRequest, is_matrix_file
+    from solvers.body_engine import check_attachment_roles
 
+    check_attachment_roles(names(attachment_roles))
     common = dict(source=source, output=Path(output), max_coordinates=max_coordinates,
                   roles=names(interface_roles), attachment_roles=names(attachment_roles),
                   **same)

@@ -43,7 +43,7 @@ import scipy.sparse.linalg as sla
 
 from catenary_io.body import Chain
 from catenary_io.errors import InputError, Problem, SolverError
-from catenary_io.model import Model
+from catenary_io.model import POINT_ROLES, Model
 from catenary_io.track import Track, WireTrack
 from solvers.dynamics import ContactWire, Integrator, LinearLine, ModalEngine
 
@@ -58,6 +58,17 @@ DENSE_LIMIT = 12000  # reduced size up to which the modes come from one dense so
 CONTACT_POINT_ROLES = ("dropper", "steady_arm", "support", "stitch_end")
 
 
+def check_attachment_roles(roles) -> None:
+    """Refuse a role :func:`interaction_attachment` does not know (a typo would otherwise
+    build a body without those attachment vectors, silently)."""
+    unknown = sorted(set(roles) - set(POINT_ROLES) - {"contact_wire"})
+    if unknown:
+        raise InputError(Problem(
+            f"unknown attachment role {', '.join(unknown)} (expected survey-point roles "
+            f"{', '.join(POINT_ROLES)}, or contact_wire: every contact-wire node)",
+            field="--attachment"))
+
+
 def interaction_attachment(model: Model, roles=CONTACT_POINT_ROLES) -> np.ndarray:
     """Node ids for attachment vectors that make a body fit for a pantograph run: the
     contact wire's survey points with ``roles``, both ends of every dropper element
@@ -67,11 +78,15 @@ def interaction_attachment(model: Model, roles=CONTACT_POINT_ROLES) -> np.ndarra
     Without the droppers' upper ends a slackening dropper's compliance is wrong: EN 50318
     at 250 km/h (1 m elements, modes to 50 Hz) had its contact force's standard deviation
     20 % above the full engine's with the contact-wire points alone, 4 % with both ends.
-    With fixed-interface modes to 2.5 x 20 Hz only, the minimum at 300 km/h needs the
-    contact wire's every node as well (EN 50318, 0.25 m elements: within 0.4 % of the full
-    engine with every node, 8 % low with every second node, 9 % with every fourth): the
-    contact wire between droppers answers well above 50 Hz there, and the attachment
-    vectors at its nodes keep its own stiffness and mass in the body exactly."""
+    With fixed-interface modes to 2.5 x 20 Hz and the droppers' ends alone, EN 50318
+    (0.25 m elements) had sigma at 250 km/h 2.2 % and the maximum at 300 km/h 3.0 % below
+    the full engine's; with every contact-wire node as well, every quantity within 0.4 %.
+    The line's static vertical flexibility is then exact at every contact-wire node, and
+    the contact wire's dynamics above the kept modes is carried by those static shapes
+    (a Ritz basis: its other DOF and its mass are still reduced). Some of the nodes only
+    is worse than none: every second or fourth node put the minimum at 300 km/h 8-9 %
+    low."""
+    check_attachment_roles(roles)
     pts = model.points
     cw = np.array([model.wires[w].role == "contact_wire" for w in pts.wire], bool)
     nodes = [pts.node[cw & np.isin(pts.role, list(roles))]]
