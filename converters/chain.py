@@ -42,6 +42,7 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
     from solvers.assembly import prepare
     from solvers.body_checks import contact_wire_points
     from solvers.chain import checked_chain, reduce_chain
+    from solvers.dynamics import bending_change_at
     from solvers.modes import EigenRequest, solve_modes
 
     model, static = equilibrium(model, static)
@@ -58,12 +59,14 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
                          cuts_at=cuts_at, progress=progress,
                          exact_contact_wire=exact_contact_wire)
     full = None
+    change = bending_change_at(model, asm, static) if exact_contact_wire else None
     if check:
         full = (full_modes if full_modes is not None
-                else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm))
+                else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm,
+                                 stiffness_change=change))
     chain = checked_chain(chain, model, asm, static, fmax, full=full, mode_factor=mode_factor,
                           load_nodes=contact_wire_points(model, attach), damping=damping,
-                          band=damping_band)
+                          band=damping_band, stiffness_change=change)
     band = chain.checks["damping_band_hz"]
     files = {}
     folder = Path(folder)

@@ -121,6 +121,7 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     pantograph on it. Returns the body.
     """
     from solvers.assembly import prepare
+    from solvers.dynamics import bending_change_at
     from solvers.formfinding import equilibrium
     from solvers.modes import EigenRequest, solve_modes
     from solvers.reduction import craig_bampton, interface_dofs
@@ -140,11 +141,14 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
                          mode_factor * fmax, attachment=attach, assembly=asm,
                          tension_scales=tension_range, scale_band=fmax, samples=samples,
                          exact_contact_wire=exact_contact_wire)
+    change = bending_change_at(model, asm, static) if exact_contact_wire else None
     full = (full_modes if full_modes is not None
-            else solve_modes(model, static, EigenRequest(0.0, fmax)))
+            else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm,
+                             stiffness_change=change))
     body = body.with_checks(line_checks(body, model, asm, static, full, fmax,
                                         tension_range=tension_range, samples=samples,
-                                        damping=damping, band=damping_band))
+                                        damping=damping, band=damping_band,
+                                        stiffness_change=change))
     D = body.rayleigh_damping(damping, *body.checks["damping_band_hz"])
     write_body(output, body, model.name, track=line_track(model, static))
     write_consumers(model, body, D, mbdyn=mbdyn, sid=sid, nodes=mbdyn_nodes, title=model.name)

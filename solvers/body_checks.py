@@ -54,7 +54,7 @@ def index_error(reduced: np.ndarray, full: np.ndarray) -> float:
 
 
 def body_checks(body: ReducedBody, model: Model, asm: Assembly, static: StaticResult, full,
-                fmax: float) -> dict:
+                fmax: float, stiffness_change=None) -> dict:
     """The checks of a body against the full model ``full`` (a ModesResult, at least to
     ``fmax`` [Hz]):
 
@@ -68,7 +68,11 @@ def body_checks(body: ReducedBody, model: Model, asm: Assembly, static: StaticRe
     * ``mass``, ``mass_error`` (against the model's total mass), ``centre_of_mass`` [m]
       and ``inertia`` (about it) [kg m^2] from the body's node masses and positions;
     * ``static_deflection_error``: vertical unit loads at the contact wire's survey
-      points, the body's deflection there against the full tangent solution."""
+      points, the body's deflection there against the full tangent solution.
+
+    ``stiffness_change``: what a body reduced with the contact wire's exact bending adds to
+    the tangent (:func:`solvers.dynamics.bending_change_at`), so the static check is
+    against that line; ``full`` must then be that line's modes as well."""
     f_full = full.frequencies[full.frequencies < fmax]
     red, q = _lowest_modes(body, len(f_full))
     out = {"full_modes_below_fmax": int(len(f_full)), "fmax_hz": fmax,
@@ -76,7 +80,7 @@ def body_checks(body: ReducedBody, model: Model, asm: Assembly, static: StaticRe
            "fixed_interface_frequency_error": _fixed_interface_error(body, fmax)}
     out.update(_shape_checks(body, asm, full, q, len(f_full)))
     out.update(mass_checks(body, model))
-    out.update(_static_checks(body, model, asm, static))
+    out.update(_static_checks(body, model, asm, static, stiffness_change))
     return out
 
 
@@ -128,13 +132,13 @@ def mass_checks(body: ReducedBody, model: Model) -> dict:
 
 
 def _static_checks(body: ReducedBody, model: Model, asm: Assembly,
-                   static: StaticResult) -> dict:
+                   static: StaticResult, stiffness_change=None) -> dict:
     """The body's vertical deflection under unit loads at the contact wire's survey
     points against the full tangent solution (none without such points)."""
     load = contact_wire_points(model)
     if not len(load):
         return {}
-    K, _ = tangent_system(asm, static)
+    K, _ = tangent_system(asm, static, stiffness_change)
     where = np.full(asm.n, -1)
     where[asm.dof.free] = np.arange(len(asm.dof.free))
     rows = where[6 * model.nodes.index(load) + 2]
@@ -190,12 +194,12 @@ def damping_band(frequencies: np.ndarray, fmax: float, band=None) -> tuple[float
 
 def line_checks(body: ReducedBody, model: Model, asm: Assembly, static: StaticResult, full,
                 fmax: float, *, tension_range=(), samples=None, damping: float = 0.02,
-                band=None) -> dict:
+                band=None, stiffness_change=None) -> dict:
     """Every check of a line's body, in the order the body file lists them:
     :func:`body_checks` against ``full``, the ``tension_scales`` it was reduced for,
     :func:`regulated_checks` on its ``samples``, and :func:`damping_checks` of ``damping``
     in ``band`` (default :func:`damping_band` of the full modes)."""
-    out = body_checks(body, model, asm, static, full, fmax)
+    out = body_checks(body, model, asm, static, full, fmax, stiffness_change)
     if len(tension_range):
         out["tension_scales"] = np.asarray(tension_range, float)
     if samples:

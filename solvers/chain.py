@@ -368,11 +368,12 @@ def _owners(chain: Chain, model: Model, rows: np.ndarray, maps):
 
 
 def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult, full,
-                 f_max: float, load_nodes=()) -> dict:
+                 f_max: float, load_nodes=(), stiffness_change=None) -> dict:
     """The chain against the full model: its frequencies below ``f_max`` paired with the
     full modes ``full`` (a ModesResult) by MAC (Hungarian pairing of every mode), how much
     of each full mode lies in the chain's modes (mass-weighted), the static deflection
-    under vertical unit loads at ``load_nodes`` (ids), and the mass."""
+    under vertical unit loads at ``load_nodes`` (ids), and the mass. ``stiffness_change``:
+    see :func:`solvers.body_checks.body_checks`."""
     from solvers.mac import pair_modes
     from solvers.modes import tangent_system
 
@@ -381,7 +382,7 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
     sel = np.where((full.frequencies > 0) & (full.frequencies < f_max))[0]
     f_chain, q = chain_modes(chain, f_max)
     free = asm.dof.free
-    Kf, Mf = tangent_system(asm, static)
+    Kf, Mf = tangent_system(asm, static, stiffness_change)
     phi = full.shapes[sel].reshape(len(sel), -1)[:, free].T  # (n_free, modes)
     Mphi = Mf @ phi
     norm_full = np.einsum("ik,ik->k", phi, Mphi)
@@ -421,6 +422,7 @@ def chain_checks(chain: Chain, model: Model, asm: Assembly, static: StaticResult
 
 def checked_chain(chain: Chain, model: Model, asm: Assembly, static: StaticResult,
                   f_max: float, *, full=None, mode_factor: float, load_nodes=(),
+                  stiffness_change=None,
                   damping: float = 0.02, band=None) -> Chain:
     """The chain with its checks: ``fmax_hz`` [Hz] and the ``mode_factor`` it was reduced
     with, :func:`chain_checks` against the full modes ``full`` below ``f_max`` (each
@@ -434,7 +436,8 @@ def checked_chain(chain: Chain, model: Model, asm: Assembly, static: StaticResul
     checks = {"fmax_hz": f_max, "mode_factor": mode_factor}
     if full is not None:
         checks.update({f"chain_{k}": v for k, v in chain_checks(
-            chain, model, asm, static, full, f_max, load_nodes=load_nodes).items()})
+            chain, model, asm, static, full, f_max, load_nodes=load_nodes,
+            stiffness_change=stiffness_change).items()})
         first = full.frequencies
     else:
         first, _ = chain_modes(chain, f_max)

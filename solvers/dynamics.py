@@ -276,6 +276,17 @@ def contact_wire_bending(model: Model, asm, u: np.ndarray, N: np.ndarray) -> sp.
     return _exact_bending(model, asm, u, N, cw)[1].tocsr()
 
 
+def bending_change_at(model: Model, asm, static) -> sp.csr_matrix:
+    """:func:`contact_wire_bending` at the equilibrium ``static`` (a StaticResult): what
+    turns the model's tangent into the interaction's, for checks of a body reduced with
+    the exact bending against the line it is a body of."""
+    from solvers.assembly import internal_force
+
+    u = static.final.reshape(-1)
+    N, _, _ = internal_force(asm, u, asm.unstressed)
+    return contact_wire_bending(model, asm, u, N)
+
+
 def _exact_bending(model, asm, u, N, elements):
     """The exact tensioned-beam stiffness of ``elements`` in their vertical bending plane,
     as the change to the assembly's (cubic bending + string) stiffness, and the element

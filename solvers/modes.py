@@ -302,10 +302,15 @@ def eigen_by_parts(K: sp.spmatrix, M: sp.spmatrix, lo: float, hi: float):
     return parts
 
 
-def tangent_system(asm: Assembly, static: StaticResult | None):
-    """Free-DOF tangent stiffness and mass at the static state (reference if None)."""
+def tangent_system(asm: Assembly, static: StaticResult | None,
+                   change: sp.spmatrix | None = None):
+    """Free-DOF tangent stiffness and mass at the static state (reference if None);
+    ``change`` (all DOF) added to the stiffness, e.g. the contact wire's exact bending
+    (:func:`solvers.dynamics.bending_change_at`)."""
     u = np.zeros(asm.n) if static is None else static.final.reshape(-1)
     _, _, K = internal_force(asm, u, asm.unstressed)
+    if change is not None:
+        K = (K + change).tocsr()
     free = asm.dof.free
     return K[free][:, free].tocsc(), asm.M[free][:, free].tocsc()
 
@@ -323,18 +328,20 @@ def components(K: sp.spmatrix, M: sp.spmatrix) -> list[np.ndarray]:
 def solve_modes(model: Model, static: StaticResult | None = None,
                 request: EigenRequest | None = None, *, assembly: Assembly | None = None,
                 planar: bool | None = None, mass: str = "mixed",
-                slice_modes: int = SLICE_MODES) -> ModesResult:
+                slice_modes: int = SLICE_MODES,
+                stiffness_change: sp.spmatrix | None = None) -> ModesResult:
     """Normal modes of the line prestressed at ``static`` (or at the reference geometry).
 
     Mechanically independent parts (tension sections) are solved separately, so the
     cost grows with the line's length, not its square. Returns mass-normalised shapes
     ``(k, n_nodes, 6)`` (float32, the precision of an OP2 file), participation factors
     and effective masses for unit translations/rotations about the origin.
+    ``stiffness_change``: see :func:`tangent_system`.
     """
     req = request or EigenRequest()
     asm = assembly or prepare(model, planar=planar, mass=mass)
     t0 = time.perf_counter()
-    K, M = tangent_system(asm, static)
+    K, M = tangent_system(asm, static, stiffness_change)
     lo = (2 * math.pi * req.v1) ** 2 if req.v1 > 0 else -1e-6 * _scale(K, M)
     shifts = Shifts(K, M)
     if req.v2 is not None:
