@@ -16,7 +16,7 @@ from catenary_io.mesh import build_model
 from catenary_io.pantograph import read_pantograph
 from catenary_io.presets import en50318
 from catenary_io.track import read_track
-from converters.simulate import load_line
+from converters.simulate import load_body, load_line
 from solvers.body_engine import body_line, interaction_attachment, track_of
 from solvers.dynamics import linearise
 from solvers.formfinding import form_find
@@ -172,11 +172,14 @@ def test_en50318_on_its_reduced_body(tmp_path):
     The same for the body of the same line reduced from what a Nastran user has (KGG at
     the GRID geometry and MGG as OP4, the SOL 106 OP2, the deck; ``reduce_nastran`` with
     the same interface, attachment and modes to 2.5 x 20 Hz, its track from the deck at
-    the OP2's equilibrium) and read back from its file (measured, with modes to 100 Hz:
-    minimum +0.50 / -0.38 %; before KGG was turned to the equilibrium chords +5.3 / -2.9 %)."""
+    the OP2's equilibrium) and read back from its file (measured: minimum -0.10 / +0.48 %,
+    everything else within 0.1 %; session 10, with modes to 100 Hz and the droppers alone:
+    minimum +0.50 / -0.38 %, and +5.3 / -2.9 % before KGG was turned to the equilibrium
+    chords). Measured on our body: within 0.33 % (the minimum at 300 km/h); the same
+    modes with the droppers' attachment vectors alone: sigma 2.2 % low at 250 km/h, the
+    maximum 3.0 % low at 300 km/h."""
     from converters.en50318 import SPEEDS, reference_model
     from converters.reduce import reduce_nastran
-    from converters.simulate import load_body
     from solvers.body_engine import CONTACT_POINT_ROLES
     from tests.lines import nastran_files
 
@@ -201,9 +204,9 @@ def test_en50318_on_its_reduced_body(tmp_path):
     on_recipe = _stats(body_line(recipe, track_of(line)), SPEEDS)
     _within(on_recipe, full, 0.02)
     _within(on_recipe, modal, 0.02)
-    # why the 50 Hz body needs every contact-wire node: the line in its own modes to
-    # 50 Hz, with the residual flexibility of the rest, misses the minimum at 300 km/h by
-    # about 20 % (measured -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz
+    # modes to 50 Hz alone are not enough, the line's own included: the line in its modes
+    # to 50 Hz, with the residual flexibility of the rest, misses the minimum at 300 km/h
+    # by about 20 % (measured -19.8 %; to 75 Hz -1.2 %, and -2.9 % at 250 km/h; to 100 Hz
     # -0.2 %): the contact wire between droppers answers well above 50 Hz there
     coarse = _stats(line, SPEEDS[1:], engine="modal", f_cut=50.0)[0]
     assert coarse.min < 0.9 * full[1].min, (coarse.min, full[1].min)
@@ -218,7 +221,8 @@ def test_reduce_then_simulate_on_the_command_line(tmp_path):
     """What a user types: a designed line, its body (attachment vectors at the droppers'
     ends, the steady arms and every contact-wire node, the exact contact-wire bending), the
     pantograph on the body against the pantograph on the line; the body file read by h5py
-    has its track and more attachment vectors than the droppers' ends alone could give."""
+    has its track, and read back as a user's body, the line's static flexibility at every
+    contact-wire node."""
     import json
 
     line = tmp_path / "line.csv"
@@ -230,7 +234,7 @@ def test_reduce_then_simulate_on_the_command_line(tmp_path):
     assert res.returncode == 0, res.stderr
     with h5py.File(body) as f:
         assert f["track/wires/0/x"].shape[0] > 100 and len(f["track/droppers/N0"]) == 45
-        assert f["checks"].attrs["attachment"] > 2 * 45 + 10
+    assert _flexibility_error(load_line(str(line)), load_body(body)) < 1e-6
     runs = {}
     for name, source in (("line", line), ("body", body)):
         res = run_cli(["-q", "simulate", str(source), "en50318", "--speed", "250",
@@ -241,34 +245,114 @@ def test_reduce_then_simulate_on_the_command_line(tmp_path):
     assert runs["body"]["std"] == pytest.approx(runs["line"]["std"], rel=0.05)
 
 
+def _flexibility_error(line, on) -> float:
+    """Largest relative difference, over the contact-wire nodes, between the static vertical
+    flexibility the pantograph sees on the body ``on`` (a :class:`BodyLine`: its
+    observation rows through ``K_r^-1``) and on the full ``line`` (``K^-1``)."""
+    dofs, rows = line.wires[0].dofs[:, 0], on.wires[0].dofs[:, 0]
+    assert np.array_equal(dofs >= 0, rows >= 0)
+    dofs, rows = dofs[dofs >= 0], rows[rows >= 0]
+    E = sp.csc_matrix((np.ones(len(dofs)), (dofs, np.arange(len(dofs)))),
+                      shape=(line.n, len(dofs)))
+    full = (E.T @ sla.splu(line.K.tocsc()).solve(E.toarray())).diagonal()
+    O = np.asarray(on.O)[rows]
+    return float(np.abs(np.einsum("ij,ji->i", O, np.linalg.solve(on.K, O.T)) / full - 1).max())
+
+
 def test_attachment_at_every_contact_wire_node_makes_its_static_flexibility_exact():
     """What ``--attachment ...,contact_wire`` is for: a vertical load anywhere on the
     contact wire gets the line's own static deflection from the body, not only at the
-    droppers and steady arms. The flexibility the pantograph sees at each contact-wire node
-    (its row of the body's observation matrix through ``K_r^-1``), against the full line's
-    ``K^-1`` at the same DOF: exact with every node (measured 2e-14); with the points and
-    droppers alone and modes to 20 Hz, 46 % off at the worst node between them."""
+    droppers and steady arms. The flexibility the pantograph sees at each contact-wire node,
+    against the full line's at the same DOF: exact with every node (measured 2e-14); with
+    the points and droppers alone and modes to 20 Hz, 46 % off at the worst node between
+    them. With modes to 50 Hz the attachment vectors stay mass-orthogonal to the modes
+    (one projection left 1.2e-5 of coupling there, the second 4e-12; FEMBS checks 1e-5)."""
     from solvers.body_engine import CONTACT_POINT_ROLES
 
     ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
     model, static = ff.model, ff.static
     line = linearise(model, static)
     track = track_of(line)
-    dofs = line.wires[0].dofs[:, 0]
-    dofs = dofs[dofs >= 0]
-    E = sp.csc_matrix((np.ones(len(dofs)), (dofs, np.arange(len(dofs)))),
-                      shape=(line.n, len(dofs)))
-    full = (E.T @ sla.splu(line.K.tocsc()).solve(E.toarray())).diagonal()
+    interface = interface_dofs(model, _supports(model), (2,))
     errors = {}
     for roles in (CONTACT_POINT_ROLES, CONTACT_POINT_ROLES + ("contact_wire",)):
-        att = interaction_attachment(model, roles)
-        body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)),
-                             20.0, attachment=interface_dofs(model, att, (2,)),
+        att = interface_dofs(model, interaction_attachment(model, roles), (2,))
+        body = craig_bampton(model, static, interface, 20.0, attachment=att,
                              exact_contact_wire=True)
-        on = body_line(body, track)
-        rows = on.wires[0].dofs[:, 0]
-        O = np.asarray(on.O)[rows[rows >= 0]]
-        flex = np.einsum("ij,ji->i", O, np.linalg.solve(on.K, O.T))
-        errors[roles[-1]] = np.abs(flex / full - 1).max()
+        errors[roles[-1]] = _flexibility_error(line, body_line(body, track))
     assert errors["contact_wire"] < 1e-6, errors
     assert errors[CONTACT_POINT_ROLES[-1]] > 1e-2, errors
+    body = craig_bampton(model, static, interface, 50.0, attachment=att,
+                         exact_contact_wire=True)
+    assert body.checks["modal_mass_max_offdiagonal"] < 1e-8
+    assert _flexibility_error(line, body_line(body, track)) < 1e-6
+
+
+def test_an_unknown_attachment_role_is_refused_before_any_work(tmp_path):
+    """A typo in ``--attachment`` would build a body without those attachment vectors:
+    refused in one line, naming the option and the roles it takes, and nothing written."""
+    out = tmp_path / "body.h5"
+    res = run_cli(["reduce", "en50318", "-o", str(out), "--attachment",
+                   "dropper,contact_wires"])
+    assert res.returncode != 0
+    assert "--attachment" in res.stderr and "contact_wires" in res.stderr
+    assert "contact_wire: every contact-wire node" in res.stderr
+    assert "Traceback" not in res.stderr and "form-finding" not in res.stderr
+    assert not out.exists()
+
+
+def test_attachment_vectors_over_the_memory_budget_are_refused_up_front(monkeypatch):
+    """Every contact-wire node of a long line makes dense arrays of interior DOF x
+    attachment vectors: over ``CATENARY_MAX_ATTACHMENT_GB`` the reduction is refused with
+    the size, the budget and the ways out, before the eigensolve; a budget that is not a
+    positive number is refused naming the variable."""
+    from solvers.body_engine import CONTACT_POINT_ROLES
+
+    ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
+    model, static = ff.model, ff.static
+    att = interface_dofs(model, interaction_attachment(
+        model, CONTACT_POINT_ROLES + ("contact_wire",)), (2,))
+    interface = interface_dofs(model, _supports(model), (2,))
+    free = linearise(model, static).free
+    n_att = len(np.setdiff1d(np.intersect1d(att, free), interface))
+    n_interior = len(free) - len(np.intersect1d(interface, free))
+    gb = 4 * 8 * n_interior * n_att / 1e9  # the loads, responses, mass products, basis
+    monkeypatch.setenv("CATENARY_MAX_ATTACHMENT_GB", "0.001")
+    with pytest.raises(InputError, match=rf"{n_att} attachment vectors over {n_interior} "
+                       rf"interior DOF need about {gb:.3g} GB, above the budget of 0.001 GB.*"
+                       "--max-coordinates.*CATENARY_MAX_ATTACHMENT_GB"):
+        craig_bampton(model, static, interface, 20.0, attachment=att)
+    monkeypatch.setenv("CATENARY_MAX_ATTACHMENT_GB", "lots")
+    with pytest.raises(InputError, match="CATENARY_MAX_ATTACHMENT_GB='lots' is not a positive"):
+        craig_bampton(model, static, interface, 20.0, attachment=att)
+    monkeypatch.setenv("CATENARY_MAX_ATTACHMENT_GB", "1")
+    assert craig_bampton(model, static, interface, 20.0, attachment=att).checks["attachment"]
+
+
+def test_a_body_with_the_exact_bending_is_checked_against_the_line_it_is_a_body_of(tmp_path):
+    """``reduce --exact-contact-wire`` stores its checks against the full line with the
+    same (exact tensioned-beam) bending, so they measure the reduction alone: that line's
+    modes are the interaction's line's (``linearise``, eigenvalues by scipy), and the
+    body's frequencies and static deflections hold to them at reduction accuracy. Against
+    the cubic line, as before, the same recipe on 5 spans read 1.36 % and 0.9 %."""
+    from scipy.sparse.linalg import eigsh
+
+    from converters.reduce import reduce_line
+    from solvers.assembly import prepare
+    from solvers.dynamics import bending_change_at
+    from solvers.modes import EigenRequest, solve_modes
+
+    ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
+    model, static = ff.model, ff.static
+    line = linearise(model, static)
+    asm = prepare(model)
+    ours = solve_modes(model, static, EigenRequest(nd=12), assembly=asm,
+                       stiffness_change=bending_change_at(model, asm, static)).frequencies
+    lam = eigsh(line.K.tocsc(), 12, line.M.tocsc(), sigma=0.0, which="LM")[0]
+    np.testing.assert_allclose(ours, np.sqrt(np.sort(lam)) / (2 * np.pi), rtol=1e-7)
+    body = reduce_line(model, tmp_path / "body.h5", fmax=20.0, static=static,
+                       attachment_roles=("dropper", "steady_arm", "contact_wire"),
+                       exact_contact_wire=True)
+    assert body.checks["max_frequency_error"] < 1e-4
+    assert body.checks["static_deflection_error"] < 1e-8
+    assert body.checks["mac_min"] > 0.99
