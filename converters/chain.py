@@ -37,7 +37,9 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
     """Reduce ``model`` to a chain of Craig-Bampton bodies of at most ``max_coordinates``
     each (fixed-interface modes to ``mode_factor * fmax``) and write it into ``folder``.
     ``check``: join the chain and compare it with the full model below ``fmax`` (needs
-    the full model's modes: ``full_modes`` when already solved). Returns the chain."""
+    the full model's modes: ``full_modes`` when already solved; with
+    ``exact_contact_wire``, those of the line with the exact bending, as the checks then
+    are). Returns the chain."""
     from catenary_io.chain_file import body_file, write_chain
     from solvers.assembly import prepare
     from solvers.body_checks import contact_wire_points
