@@ -118,8 +118,9 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     ends of every dropper, :func:`solvers.body_engine.interaction_attachment`).
     ``exact_contact_wire``: see :func:`solvers.reduction.craig_bampton`; the checks are
     then against the full line with the same exact bending (``full_modes``, if given,
-    must be that line's). The body file carries the line's track (:mod:`catenary_io.track`), so ``catenary simulate`` runs a
-    pantograph on it. Returns the body.
+    must be that line's). The body file carries the line's track
+    (:mod:`catenary_io.track`), so ``catenary simulate`` runs a pantograph on it. Returns
+    the body.
     """
     from solvers.assembly import prepare
     from solvers.dynamics import bending_change_at
