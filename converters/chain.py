@@ -60,9 +60,9 @@ def reduce_line_chain(model: Model, folder: Path, max_coordinates: int, *,
                          interface_nodes=interface, attachment_nodes=attach, assembly=asm,
                          cuts_at=cuts_at, progress=progress,
                          exact_contact_wire=exact_contact_wire)
-    full = None
-    change = bending_change_at(model, asm, static) if exact_contact_wire else None
+    full = change = None
     if check:
+        change = bending_change_at(model, asm, static) if exact_contact_wire else None
         full = (full_modes if full_modes is not None
                 else solve_modes(model, static, EigenRequest(0.0, fmax), assembly=asm,
                                  stiffness_change=change))

@@ -314,6 +314,9 @@ def reduce_request(source: str, output: str, *, max_coordinates, tension_range: 
     tension = scales(tension_range)
     if regulated and not tension:
         raise click.BadParameter("--regulated needs --tension-range (e.g. 0.5,2)")
+    if regulated and same.get("exact_contact_wire"):
+        raise click.BadParameter("--regulated with --exact-contact-wire is not available "
+                                 "yet: the regulated samples have the cubic bending")
     return ReduceRequest(**common, tension_range=tension, regulated=regulated,
                          mbdyn=Path(mbdyn) if mbdyn else None, sid=Path(sid) if sid else None,
                          damping_band=damping_band_of(damping_band))

@@ -126,7 +126,7 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
     from solvers.dynamics import bending_change_at
     from solvers.formfinding import equilibrium
     from solvers.modes import EigenRequest, solve_modes
-    from solvers.reduction import craig_bampton, interface_dofs
+    from solvers.reduction import check_attachment_budget, craig_bampton, interface_dofs
 
     model, static = equilibrium(model, static)
     nodes = model.points.node[np.isin(model.points.role, list(roles))]
@@ -134,13 +134,15 @@ def reduce_line(model: Model, output: Path, *, fmax: float = 30.0, mode_factor: 
         raise InputError(f"no survey points with roles {', '.join(roles)} to use as interface")
     attach = _attachment(model, attachment_roles)
     asm = prepare(model)
+    interface = interface_dofs(model, np.unique(nodes), (2,))
+    check_attachment_budget(asm.dof.free, interface, attach)
     samples = None
     if regulated and len(tension_range):
         from solvers.regulated import regulated_samples, regulated_scales
 
         samples = regulated_samples(model, regulated_scales(tension_range), asm.dof.free)
-    body = craig_bampton(model, static, interface_dofs(model, np.unique(nodes), (2,)),
-                         mode_factor * fmax, attachment=attach, assembly=asm,
+    body = craig_bampton(model, static, interface, mode_factor * fmax, attachment=attach,
+                         assembly=asm,
                          tension_scales=tension_range, scale_band=fmax, samples=samples,
                          exact_contact_wire=exact_contact_wire)
     change = bending_change_at(model, asm, static) if exact_contact_wire else None

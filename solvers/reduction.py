@@ -111,6 +111,10 @@ def craig_bampton(model: Model, static: StaticResult, interface: np.ndarray, f_m
     (:mod:`catenary_io.body`). ``K_E`` and ``K_G`` stay those at ``T`` (the affine form
     exporters write). ``samples``: those regulated lines' matrices when already built
     (:func:`solvers.regulated.regulated_samples`)."""
+    if exact_contact_wire and (regulated or samples):
+        raise InputError(Problem("a regulated body with the exact contact-wire bending is "
+                                 "not available yet: the regulated samples have the cubic "
+                                 "bending", field="--exact-contact-wire"))
     t0 = time.perf_counter()
     asm = assembly or prepare(model, mass=mass)
     u = static.final.reshape(-1)
@@ -216,11 +220,12 @@ def reduce_matrices(Kf, Mf, free: np.ndarray, interface, f_max: float, *, node_i
     opt = dataclasses.replace(options or ReductionOptions(), **extras)
     Kf, Mf = Kf.tocsc(), Mf.tocsc()
     part = _partition(Kf, Mf, free, interface)
-    _check_attachment_size(len(part.interior), len(_attachment_rows(part, free, opt)))
+    check_attachment_budget(free, interface, opt.attachment)
     lam, parts = _ranked(_interior_modes(part, f_max, opt, tensions, K_G_parts), part.Mii)
     n_modes = len(lam)
     loads, n_inertia = _residual_loads(part, Mf, free, opt)
     R = _residual_vectors(part, parts, loads)
+    del loads
     lam = np.concatenate([lam, np.full(R.shape[1], np.nan)])
     T = _basis(len(free), part, parts, n_modes, R)
     del parts
@@ -354,11 +359,20 @@ def attachment_budget_gb() -> float:
     return value
 
 
-def _check_attachment_size(n_interior: int, n_att: int) -> None:
-    """Refuse, before anything is allocated, attachment vectors whose dense arrays (the
-    loads, their responses, the mass products and their part of the basis: about four
-    ``n_interior x n_att`` arrays) exceed the budget."""
-    need = 4 * 8 * n_interior * n_att / 1e9
+def check_attachment_budget(free: np.ndarray, interface, attachment) -> None:
+    """Refuse, before the eigensolve, attachment vectors (global DOF ``attachment``; those
+    free and not in ``interface`` count) whose dense arrays exceed the budget: the unit
+    loads and their copy, the responses, the mass products and the basis' columns, about
+    six ``n_interior x n_att`` arrays (EN 50318 at 0.25 m with every contact-wire node:
+    1.8 GB measured above the baseline, 1.8 GB estimated)."""
+    if attachment is None or not len(attachment):
+        return
+    interface = np.intersect1d(np.asarray(interface), free)
+    n_att = len(np.setdiff1d(np.intersect1d(np.asarray(attachment), free), interface))
+    if not n_att:
+        return
+    n_interior = len(free) - len(interface)
+    need = 6 * 8 * n_interior * n_att / 1e9
     budget = attachment_budget_gb()
     if need > budget:
         raise InputError(Problem(
@@ -377,12 +391,14 @@ def _residual_vectors(part: _Partition, parts: list, loads: list) -> np.ndarray:
     nearly dependent ones magnifies that (EN 50318 with every contact-wire node: 1.3e-4
     of mass coupling to the modes after one pass). The second orthonormalisation is the
     symmetric one, ``R G^-1/2``: its Gram matrix is the identity to rounding, whose
-    eigenvectors are arbitrary, and ``G^-1/2`` keeps the first pass's coordinates (the
-    same body's matrices on any LAPACK)."""
+    eigenvectors are arbitrary, and ``G^-1/2`` keeps the first pass's coordinates (whose
+    eigenvectors get a fixed sign: their largest entry positive), so a body's matrices do
+    not turn with rounding."""
     if not loads:
         return np.zeros((len(part.interior), 0))
     R = _without_modes(part, parts, part.lu.solve(np.hstack(loads)))
     w, V = _gram(part, R)
+    V = V * np.sign(V[np.abs(V).argmax(axis=0), np.arange(V.shape[1])])
     keep = w > 1e-10 * w.max()
     R = _without_modes(part, parts, R @ (V[:, keep] / np.sqrt(w[keep])))
     w, V = _gram(part, R)

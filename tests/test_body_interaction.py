@@ -316,7 +316,7 @@ def test_attachment_vectors_over_the_memory_budget_are_refused_up_front(monkeypa
     free = linearise(model, static).free
     n_att = len(np.setdiff1d(np.intersect1d(att, free), interface))
     n_interior = len(free) - len(np.intersect1d(interface, free))
-    gb = 4 * 8 * n_interior * n_att / 1e9  # the loads, responses, mass products, basis
+    gb = 6 * 8 * n_interior * n_att / 1e9  # six dense arrays of that size
     monkeypatch.setenv("CATENARY_MAX_ATTACHMENT_GB", "0.001")
     with pytest.raises(InputError, match=rf"{n_att} attachment vectors over {n_interior} "
                        rf"interior DOF need about {gb:.3g} GB, above the budget of 0.001 GB.*"
@@ -356,3 +356,42 @@ def test_a_body_with_the_exact_bending_is_checked_against_the_line_it_is_a_body_
     assert body.checks["max_frequency_error"] < 1e-4
     assert body.checks["static_deflection_error"] < 1e-8
     assert body.checks["mac_min"] > 0.99
+
+
+def test_residual_vectors_that_are_rounding_noise_are_dropped():
+    """Modes to 10 kHz on 5 m elements keep every interior mode, so what an attachment
+    vector adds is rounding noise: the second projection finds it and drops it (the one
+    pass before kept all 52 with 0.67 of mass coupling to the modes)."""
+    from solvers.body_engine import CONTACT_POINT_ROLES
+
+    ff = form_find(build_model(generate(en50318(2).with_changes(element_length=5.0))))
+    model, static = ff.model, ff.static
+    att = interaction_attachment(model, CONTACT_POINT_ROLES + ("contact_wire",))
+    body = craig_bampton(model, static, interface_dofs(model, _supports(model), (2,)), 1e4,
+                         attachment=interface_dofs(model, att, (2,)))
+    assert body.checks["attachment"] == 0
+    assert body.checks["modes"] == body.checks["full_free_dof"] - body.checks["interface_dof"]
+    assert body.checks["modal_mass_max_offdiagonal"] < 1e-12
+
+
+def test_a_chain_with_the_exact_bending_is_checked_against_that_line(tmp_path):
+    """The chain path of the same: ``reduce --max-coordinates --exact-contact-wire`` checks
+    the joined chain against the line with the exact bending (its static deflections at
+    the contact wire's points to reduction accuracy; against the cubic line about 1 %)."""
+    from converters.chain import reduce_line_chain
+
+    ff = form_find(build_model(generate(en50318(3).with_changes(element_length=1.0))))
+    chain = reduce_line_chain(ff.model, tmp_path / "chain", 250, fmax=20.0, static=ff.static,
+                              exact_contact_wire=True)
+    assert len(chain.bodies) > 1
+    assert chain.checks["chain_static_deflection_error"] < 1e-8
+    assert chain.checks["chain_max_frequency_error"] < 1e-3
+
+
+def test_a_regulated_body_with_the_exact_bending_is_refused(tmp_path):
+    """Its regulated samples would have the cubic bending: refused before any work."""
+    res = run_cli(["reduce", "en50318", "-o", str(tmp_path / "b.h5"), "--tension-range",
+                   "0.9,1.1", "--regulated", "--exact-contact-wire"])
+    assert res.returncode != 0 and "Traceback" not in res.stderr
+    assert "--regulated with --exact-contact-wire" in res.stderr
+    assert "form-finding" not in res.stderr
