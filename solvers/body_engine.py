@@ -34,7 +34,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as la
@@ -120,7 +120,9 @@ class BodyLine:
     """A body or chain with its track, in the shape the interaction reads a line in:
     ``O (n_obs, n)`` maps the reduced coordinates to the track's DOF (the wires'
     ``dofs``, ``support_dofs`` index its rows), ``D (n, n_d)`` the droppers' reduced
-    elongation vectors; ``f_top`` [Hz] the highest fixed-interface mode of its bodies."""
+    elongation vectors; ``f_top`` [Hz] the highest fixed-interface mode of its bodies.
+    ``modes`` keeps what :class:`BodyEngine` solves once per cut-off (its eigenvalues and
+    the modes' track and dropper rows), so runs on the same body share it."""
 
     name: str
     K: np.ndarray | sp.csr_matrix
@@ -136,6 +138,7 @@ class BodyLine:
     support_names: tuple[str, ...]
     f_top: float
     bodies: int = 1
+    modes: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def n(self) -> int:
@@ -255,14 +258,9 @@ class BodyEngine(ModalEngine):
     def __init__(self, line: BodyLine, integ: Integrator, f_cut: float | None = None):
         t0 = time.perf_counter()
         self.line, self.integ = line, integ
-        lam, psi = _modes(line.K, line.M, f_cut)
-        if np.any(lam <= 0):
-            raise SolverError(f"{line.name}: the body has a non-positive eigenvalue "
-                              "(unrestrained or unstable)")
+        lam, self.phi, self.PhiD = _projected_modes(line, f_cut)
         self.lam, self.n = lam, len(lam)
         self.f_cut = f_cut if f_cut is not None else float(np.sqrt(lam[-1]) / (2 * np.pi))
-        self.phi = _rows_times(line.O, psi)
-        self.PhiD = line.D.T @ psi
         self.Dt = self.PhiD
         a, b = line.rayleigh
         al = integ.alpha
@@ -291,6 +289,18 @@ class BodyEngine(ModalEngine):
         Oa = self.line.O[a]
         Oa = np.asarray(Oa.todense()) if sp.issparse(Oa) else Oa
         return np.einsum("kn,nk->k", Oa, X[:, where])
+
+
+def _projected_modes(line: BodyLine, f_cut: float | None):
+    """``(lam, O psi, D^T psi)`` of the body's modes (below ``f_cut``), solved once per
+    cut-off and kept in ``line.modes`` (the eigensolve is most of a run's cost)."""
+    if f_cut not in line.modes:
+        lam, psi = _modes(line.K, line.M, f_cut)
+        if np.any(lam <= 0):
+            raise SolverError(f"{line.name}: the body has a non-positive eigenvalue "
+                              "(unrestrained or unstable)")
+        line.modes[f_cut] = (lam, _rows_times(line.O, psi), line.D.T @ psi)
+    return line.modes[f_cut]
 
 
 def _modes(K, M, f_cut):
