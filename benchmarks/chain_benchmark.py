@@ -25,6 +25,7 @@ import json
 import os
 import pickle
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -185,7 +186,16 @@ def main() -> None:
                   else run(case, what, float(fmax), Path(cache), Path(out)))
         print(json.dumps(result))
         return
+    # its folders hold the bodies' files (5.6 GB for the 2.2 km line): removed at the end
     tmp = Path(tempfile.mkdtemp(prefix="chain-bench-"))
+    try:
+        _cases(args, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _cases(args, tmp: Path) -> None:
+    """Every case's rows (and the checks and Exudyn rows asked for), files under ``tmp``."""
     cases = [args.line] + (["re200-0.5", "re200-1", "re200-2", "re200-4"] if args.scaling
                            else [])
     print(f"{'line':10} {'tool':7} {'km':>5} {'bodies':>6} {'largest':>7} {'coords':>6} "
